@@ -1,0 +1,170 @@
+//! Configuration: the spec's values as defaults, in one place.
+
+use crate::scale::AdcScale;
+use crate::wire::response::BatteryType;
+use core::fmt;
+
+/// The hull controller's configuration. [`Config::DEFAULT`] holds the values of spec §8 and
+/// PROTOCOL.md §2–3, each with its source.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Config {
+    /// 7-bit bus address (spec §1: 0x08). Used for the PEC (PROTOCOL.md §5).
+    pub address: u8,
+    /// Motor update interval in ms (spec §8: 20).
+    pub motor_interval_ms: u16,
+    /// Largest change of a motor's speed per tick, in % (PROTOCOL.md §2: 5).
+    pub ramp_step: u8,
+    /// Speeds below this magnitude drive the tracks at 0, in % (PROTOCOL.md §2: 20).
+    pub track_threshold: u8,
+    /// Speeds below this magnitude drive a turret motor at 0, in % (PROTOCOL.md §2: 25).
+    pub turret_threshold: u8,
+    /// Nominal battery voltage for compensation, in cV (PROTOCOL.md §2: 12.0 V).
+    pub nominal_cv: u16,
+    /// Battery check interval in ms (spec §8: 2000).
+    pub battery_interval_ms: u16,
+    /// Samples in the battery moving average, 1…=[`Config::MAX_BATTERY_WINDOW`]
+    /// (PROTOCOL.md §8: 10).
+    pub battery_window: u8,
+    /// ADC to centivolts (spec §6.2: Vref 5 V, R1 100 kΩ, R2 22 kΩ).
+    pub adc_scale: AdcScale,
+    /// Voltage fault below this, in cV (PROTOCOL.md §3: 6.0 V).
+    pub cutoff_cv: u16,
+    /// The fault clears above cut-off + this, in cV (PROTOCOL.md §3: 0.3 V).
+    pub hysteresis_cv: u16,
+    /// Battery status "low" below this, in cV (this crate: cut-off + 10 %, 6.6 V).
+    pub low_warning_cv: u16,
+    /// Battery chemistry reported in 0xE0 (default: unknown).
+    pub battery_type: BatteryType,
+    /// Cannon cooldown from the end of a pulse, in ms (spec §8: 2000).
+    pub cannon_cooldown_ms: u16,
+    /// Half period of BLINK, in ms (spec §8: 500 on, 500 off).
+    pub blink_interval_ms: u16,
+    /// An open transaction older than this is abandoned, in ms (PROTOCOL.md §3: SMBus 35).
+    pub i2c_timeout_ms: u16,
+    /// The hardware watchdog's timeout, in ms (spec §8: 1 s). The supervisor withholds the
+    /// feed once the motor tick is late by half of it.
+    pub watchdog_timeout_ms: u16,
+}
+
+impl Config {
+    /// The largest battery moving-average window.
+    pub const MAX_BATTERY_WINDOW: u8 = 16;
+
+    /// The spec's values.
+    pub const DEFAULT: Config = Config {
+        address: 0x08,
+        motor_interval_ms: 20,
+        ramp_step: 5,
+        track_threshold: 20,
+        turret_threshold: 25,
+        nominal_cv: 1200,
+        battery_interval_ms: 2000,
+        battery_window: 10,
+        adc_scale: AdcScale::DEFAULT,
+        cutoff_cv: 600,
+        hysteresis_cv: 30,
+        low_warning_cv: 660,
+        battery_type: BatteryType::Unknown,
+        cannon_cooldown_ms: 2000,
+        blink_interval_ms: 500,
+        i2c_timeout_ms: 35,
+        watchdog_timeout_ms: 1000,
+    };
+
+    /// Checks every field; the controller takes only a checked configuration.
+    pub const fn check(&self) -> Result<(), ConfigError> {
+        if self.address < 0x08 || self.address > 0x77 {
+            return Err(ConfigError::Address);
+        }
+        if self.motor_interval_ms == 0
+            || self.battery_interval_ms == 0
+            || self.blink_interval_ms == 0
+            || self.i2c_timeout_ms == 0
+            || self.watchdog_timeout_ms == 0
+        {
+            return Err(ConfigError::ZeroInterval);
+        }
+        if self.ramp_step == 0 || self.ramp_step > 100 {
+            return Err(ConfigError::RampStep);
+        }
+        if self.track_threshold > 100 || self.turret_threshold > 100 {
+            return Err(ConfigError::Threshold);
+        }
+        if self.battery_window == 0 || self.battery_window > Self::MAX_BATTERY_WINDOW {
+            return Err(ConfigError::BatteryWindow);
+        }
+        if self.nominal_cv == 0 {
+            return Err(ConfigError::Voltage);
+        }
+        if self.cutoff_cv as u32 + self.hysteresis_cv as u32 > u16::MAX as u32 {
+            return Err(ConfigError::Voltage);
+        }
+        Ok(())
+    }
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config::DEFAULT
+    }
+}
+
+/// A configuration field out of range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum ConfigError {
+    /// The address is not a 7-bit non-reserved address (0x08…=0x77).
+    Address,
+    /// An interval or timeout is 0.
+    ZeroInterval,
+    /// The ramp step is not within 1…=100.
+    RampStep,
+    /// A threshold is above 100 %.
+    Threshold,
+    /// The battery window is not within 1…=16.
+    BatteryWindow,
+    /// The nominal voltage is 0, or cut-off + hysteresis overflows.
+    Voltage,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            ConfigError::Address => "address outside 0x08..=0x77",
+            ConfigError::ZeroInterval => "an interval is zero",
+            ConfigError::RampStep => "ramp step outside 1..=100",
+            ConfigError::Threshold => "threshold above 100 %",
+            ConfigError::BatteryWindow => "battery window outside 1..=16",
+            ConfigError::Voltage => "nominal voltage zero or cut-off out of range",
+        })
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid() {
+        assert_eq!(Config::DEFAULT.check(), Ok(()));
+    }
+
+    #[test]
+    fn rejects_out_of_range() {
+        let bad = [
+            (Config { address: 0x80, ..Config::DEFAULT }, ConfigError::Address),
+            (Config { motor_interval_ms: 0, ..Config::DEFAULT }, ConfigError::ZeroInterval),
+            (Config { ramp_step: 0, ..Config::DEFAULT }, ConfigError::RampStep),
+            (Config { ramp_step: 101, ..Config::DEFAULT }, ConfigError::RampStep),
+            (Config { turret_threshold: 101, ..Config::DEFAULT }, ConfigError::Threshold),
+            (Config { battery_window: 17, ..Config::DEFAULT }, ConfigError::BatteryWindow),
+            (Config { nominal_cv: 0, ..Config::DEFAULT }, ConfigError::Voltage),
+        ];
+        for (c, e) in bad {
+            assert_eq!(c.check(), Err(e));
+        }
+    }
+}

@@ -1,0 +1,555 @@
+//! The controller: protocol v1's state, fed with decoded frames and `tick(now)`, rendering
+//! every response into a [`Responses`] snapshot.
+//!
+//! [`Hull`] wires a [`Controller`], a [`Target`] and a board's [`Hardware`] together for a
+//! single thread of control (the host model, tests, a polled board). Interrupt-driven boards
+//! use the parts directly: the interrupt feeds the [`Target`], the main loop takes its frames,
+//! calls [`Controller::handle`] and [`Controller::tick`], and installs
+//! [`Controller::render`]'s snapshot while the bus is idle.
+//!
+//! # Guarantees
+//!
+//! No method panics, on any frame or event sequence (the `controller` fuzz target checks this
+//! together with the E-stop invariant: after `FF 00` every motor duty is 0 until resume and a
+//! new command).
+
+use crate::config::{Config, ConfigError};
+use crate::hw::{Hardware, Motor, Output, ResetCause};
+use crate::machines::{BatteryEvent, BatteryMonitor, Blinker, BusWatch, Cannon, Motion, Supervisor};
+use crate::scale::{Compensation, Duty};
+use crate::target::{BusEvent, RawFrame, ReadNotes, Responses, Target};
+use crate::time::{Duration, Instant, Ticker};
+use crate::wire::response::{self, AllSensors, Gps, Position};
+use crate::wire::{Command, DecodeError, ErrorCode, Light, LightMode, Status};
+
+/// Counters of what the controller saw since reset (for diagnostics).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Counters {
+    /// Valid frames obeyed or ignored by rule.
+    pub frames: u16,
+    /// Frames rejected, by cause: unknown code, wrong length, out of range, PEC mismatch.
+    pub rejected: [u16; 4],
+    /// Actuator commands ignored because the E-stop latch was set.
+    pub ignored_in_estop: u16,
+    /// Fire commands ignored because the cannon was not ready.
+    pub fire_ignored: u16,
+    /// Transactions abandoned after the I2C timeout.
+    pub bus_timeouts: u16,
+    /// Frames the target dropped because its queue was full.
+    pub dropped: u16,
+}
+
+/// What a frame did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Outcome {
+    /// Obeyed (or, for a query, selected).
+    Done(Command),
+    /// Valid, but ignored by rule: in E-stop, or the cannon was not ready, or a resume held
+    /// by a voltage fault. Counted; no error.
+    Ignored(Command),
+    /// Rejected: error latched and counted.
+    Rejected(DecodeError),
+}
+
+/// The levels of every output now.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct OutputLevels {
+    /// Duty of each motor, in [`Motor::ALL`] order.
+    pub duty: [Duty; 4],
+    /// Level of each switched output, in [`Output::ALL`] order.
+    pub switches: [bool; 6],
+}
+
+impl OutputLevels {
+    /// The duty of one motor.
+    pub fn motor(&self, m: Motor) -> Duty {
+        self.duty[m as usize]
+    }
+
+    /// The level of one output.
+    pub fn output(&self, o: Output) -> bool {
+        self.switches[o as usize]
+    }
+}
+
+/// The hull controller's protocol state. See the module docs.
+#[derive(Debug, Clone)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Controller {
+    config: Config,
+    estop: bool,
+    motion: Motion,
+    duty: [Duty; 4],
+    laser: bool,
+    ir: bool,
+    lights: [LightMode; 2],
+    blinker: Blinker,
+    cannon: Cannon,
+    battery: BatteryMonitor,
+    motor_tick: Ticker,
+    supervisor: Supervisor,
+    bus_watch: BusWatch,
+    position: Position,
+    gps: Gps,
+    error_latched: bool,
+    /// The snapshot generation rendered last when the error latched (it does not show it).
+    error_generation: u8,
+    last_error: ErrorCode,
+    generation: u8,
+    counters: Counters,
+    reset_cause: ResetCause,
+}
+
+impl Controller {
+    /// A controller with every output off, coming up after a reset of `reset_cause`
+    /// (a watchdog reset is reported as error 7, PROTOCOL.md §3–4).
+    pub fn new(config: Config, reset_cause: ResetCause) -> Result<Controller, ConfigError> {
+        config.check()?;
+        let watchdog = reset_cause == ResetCause::Watchdog;
+        Ok(Controller {
+            config,
+            estop: false,
+            motion: Motion::new(),
+            duty: [Duty::ZERO; 4],
+            laser: false,
+            ir: false,
+            lights: [LightMode::Off; 2],
+            blinker: Blinker::new(),
+            cannon: Cannon::new(),
+            battery: BatteryMonitor::new(Duration::from_millis(config.battery_interval_ms as u32)),
+            motor_tick: Ticker::new(Duration::from_millis(config.motor_interval_ms as u32)),
+            supervisor: Supervisor::new(),
+            bus_watch: BusWatch::new(),
+            position: Position::default(),
+            gps: Gps::default(),
+            error_latched: watchdog,
+            error_generation: 0,
+            last_error: if watchdog {
+                ErrorCode::WatchdogReset
+            } else {
+                ErrorCode::None
+            },
+            generation: 0,
+            counters: Counters::default(),
+            reset_cause,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    fn cooldown(&self) -> Duration {
+        Duration::from_millis(self.config.cannon_cooldown_ms as u32)
+    }
+
+    fn blink_half(&self) -> Duration {
+        Duration::from_millis(self.config.blink_interval_ms as u32)
+    }
+
+    fn latch_error(&mut self, code: ErrorCode) {
+        self.error_latched = true;
+        self.error_generation = self.generation;
+        self.last_error = code;
+    }
+
+    /// Decodes and obeys one received write, then drives the outputs (an E-stop acts at once).
+    pub fn handle(&mut self, now: Instant, frame: &RawFrame, hw: &mut impl Hardware) -> Outcome {
+        let outcome = match frame.decode(self.config.address) {
+            Err(e) => {
+                let i = e.code() as usize - 1;
+                if let Some(c) = self.counters.rejected.get_mut(i) {
+                    *c = c.saturating_add(1);
+                }
+                self.latch_error(e.code());
+                Outcome::Rejected(e)
+            }
+            Ok(f) => {
+                self.counters.frames = self.counters.frames.wrapping_add(1);
+                self.obey(now, f.command)
+            }
+        };
+        self.apply(hw);
+        outcome
+    }
+
+    fn obey(&mut self, now: Instant, command: Command) -> Outcome {
+        if self.estop && command.is_actuator() {
+            self.counters.ignored_in_estop = self.counters.ignored_in_estop.saturating_add(1);
+            return Outcome::Ignored(command);
+        }
+        match command {
+            Command::Probe | Command::ReadPointer | Command::Select(_) => {}
+            Command::Speed(axis, value) => self.motion.set(axis, value),
+            Command::Laser(on) => self.laser = on,
+            Command::Ir(on) => self.ir = on,
+            Command::Fire { pulse_ms: 0 } => {}
+            Command::Fire { pulse_ms } => {
+                self.cannon.poll(now, self.cooldown());
+                if self.cannon.fire(now, pulse_ms).is_err() {
+                    self.counters.fire_ignored = self.counters.fire_ignored.saturating_add(1);
+                    return Outcome::Ignored(command);
+                }
+            }
+            Command::Light(light, mode) => self.set_light(now, light, mode),
+            Command::EmergencyStop => self.emergency_stop(now),
+            Command::Resume => {
+                if self.battery.fault() {
+                    return Outcome::Ignored(command);
+                }
+                self.estop = false;
+            }
+        }
+        Outcome::Done(command)
+    }
+
+    fn set_light(&mut self, now: Instant, light: Light, mode: LightMode) {
+        self.lights[light as usize] = mode;
+        if mode == LightMode::Blink {
+            self.blinker.start(now, self.blink_half());
+        } else if !self.lights.contains(&LightMode::Blink) {
+            self.blinker.stop();
+        }
+    }
+
+    /// Sets the E-stop latch and stops everything at once (PROTOCOL.md §3).
+    fn emergency_stop(&mut self, now: Instant) {
+        self.estop = true;
+        self.motion.stop();
+        self.duty = [Duty::ZERO; 4];
+        self.laser = false;
+        self.ir = false;
+        self.cannon.cut(now, self.cooldown());
+        self.lights = [LightMode::Off; 2];
+        self.blinker.stop();
+    }
+
+    /// Takes note of what reads did: a status read clears the latched error unless an error
+    /// latched after the snapshot that was read (PROTOCOL.md §4).
+    pub fn notes(&mut self, notes: ReadNotes) {
+        if let Some(g) = notes.status_read {
+            if (g.wrapping_sub(self.error_generation) as i8) > 0 {
+                self.error_latched = false;
+            }
+        }
+        self.counters.dropped = self.counters.dropped.saturating_add(notes.dropped as u16);
+    }
+
+    /// Watches the target's open transaction (PROTOCOL.md §3). True when it timed out: the
+    /// caller abandons it ([`Target::abandon`]) and re-initialises the I2C peripheral.
+    pub fn watch_bus(&mut self, now: Instant, open_transaction: Option<u8>) -> bool {
+        let timeout = Duration::from_millis(self.config.i2c_timeout_ms as u32);
+        if self.bus_watch.poll(now, open_transaction, timeout) {
+            self.counters.bus_timeouts = self.counters.bus_timeouts.saturating_add(1);
+            self.latch_error(ErrorCode::I2cTimeout);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Runs the periodic work due at `now`, drives the outputs, and feeds the watchdog when the
+    /// supervisor allows it.
+    pub fn tick(&mut self, now: Instant, hw: &mut impl Hardware) {
+        let lateness = self.motor_tick.lateness(now);
+        if self.motor_tick.poll(now) {
+            self.motion.tick(self.config.ramp_step);
+            let comp = self.compensation();
+            for m in Motor::ALL {
+                let threshold = match m {
+                    Motor::Left | Motor::Right => self.config.track_threshold,
+                    Motor::Rotate | Motor::Elevate => self.config.turret_threshold,
+                };
+                self.duty[m as usize] = self.motion.duty(m, threshold, comp);
+            }
+            self.position = hw.position().unwrap_or_default();
+            self.gps = hw.gps().unwrap_or_default();
+        }
+        self.cannon.poll(now, self.cooldown());
+        self.blinker.poll(now, self.blink_half());
+        let config = self.config;
+        match self.battery.poll(now, &config, || hw.sample()) {
+            Some(BatteryEvent::FaultRaised) => {
+                self.emergency_stop(now);
+                self.last_error = ErrorCode::VoltageFault;
+            }
+            Some(BatteryEvent::FaultCleared) | None => {}
+        }
+        self.apply(hw);
+        let timeout = Duration::from_millis(self.config.watchdog_timeout_ms as u32);
+        if self.supervisor.may_feed(lateness, timeout) {
+            hw.feed();
+        }
+    }
+
+    fn compensation(&self) -> Compensation {
+        match self.battery.filtered_cv() {
+            Some(cv) => Compensation::new(self.config.nominal_cv, cv),
+            None => Compensation::UNITY,
+        }
+    }
+
+    /// When [`Controller::tick`] next has work to do.
+    pub fn poll_at(&self, now: Instant) -> Instant {
+        let next = self.motor_tick.next().unwrap_or(now);
+        let next = Instant::earliest(now, Some(next), self.cannon.poll_at());
+        let next = Instant::earliest(now, next, self.blinker.poll_at());
+        let next = Instant::earliest(now, next, Some(self.battery.poll_at(now)));
+        let timeout = Duration::from_millis(self.config.i2c_timeout_ms as u32);
+        Instant::earliest(now, next, self.bus_watch.poll_at(timeout)).unwrap_or(now)
+    }
+
+    /// The battery relay: closed while the filtered reading is above the cut-off and the
+    /// E-stop latch is clear (PROTOCOL.md §3).
+    pub fn relay(&self) -> bool {
+        !self.estop && self.battery.above_cutoff(&self.config)
+    }
+
+    /// The cannon would fire now.
+    pub fn cannon_ready(&self) -> bool {
+        self.cannon.is_ready() && !self.estop
+    }
+
+    /// True while the E-stop latch is set.
+    pub fn estopped(&self) -> bool {
+        self.estop
+    }
+
+    /// The status byte without its latched error.
+    fn status_active(&self) -> Status {
+        let mut s = Status::empty();
+        s.set(Status::CANNON_READY, self.cannon_ready());
+        s.set(Status::LASER_ON, self.laser);
+        s.set(Status::IR_ON, self.ir);
+        s.set(Status::FRONT_LIGHT_ON, self.lights[0] != LightMode::Off);
+        s.set(Status::REAR_LIGHT_ON, self.lights[1] != LightMode::Off);
+        s.set(Status::BATTERY_RELAY, self.relay());
+        s.set(Status::ERROR_STATE, self.battery.fault());
+        s.set(Status::EMERGENCY_STOP, self.estop);
+        s
+    }
+
+    /// The status byte (spec §5, PROTOCOL.md §4).
+    pub fn status(&self) -> Status {
+        let mut s = self.status_active();
+        if self.error_latched {
+            s |= Status::ERROR_STATE;
+        }
+        s
+    }
+
+    /// 0xE0's content.
+    pub fn battery(&self) -> response::Battery {
+        response::Battery {
+            centivolts: self.battery.filtered_cv().unwrap_or(0),
+            kind: self.config.battery_type,
+            relay: self.relay(),
+            status: self.battery.status(&self.config),
+        }
+    }
+
+    /// Renders every response from the state now, as a new snapshot generation.
+    pub fn render(&mut self) -> Responses {
+        self.generation = self.generation.wrapping_add(1);
+        let battery = self.battery();
+        let status = self.status();
+        let speed = |m| self.motion.speed(m).get();
+        let all = AllSensors {
+            status,
+            battery_centivolts: battery.centivolts,
+            battery_status: battery.status,
+            position: self.position,
+            left: speed(Motor::Left),
+            right: speed(Motor::Right),
+            rotate: speed(Motor::Rotate),
+            elevate: speed(Motor::Elevate),
+            fix: self.gps.fix,
+            satellites: self.gps.satellites,
+            last_error: self.last_error as u8,
+            sequence: 0,
+        };
+        Responses {
+            generation: self.generation,
+            status,
+            status_cleared: self.status_active(),
+            battery: battery.encode(),
+            position: self.position.encode(),
+            cannon: self.cannon_ready() as u8,
+            gps: self.gps.encode(),
+            all_sensors: all.encode(),
+        }
+    }
+
+    /// Every output's level now.
+    pub fn outputs(&self) -> OutputLevels {
+        let light = |i: usize| match self.lights[i] {
+            LightMode::Off => false,
+            LightMode::On => true,
+            LightMode::Blink => self.blinker.is_on(),
+        };
+        OutputLevels {
+            duty: self.duty,
+            switches: [
+                self.laser,
+                self.ir,
+                self.cannon.is_firing(),
+                light(0),
+                light(1),
+                self.relay(),
+            ],
+        }
+    }
+
+    /// Drives every output to its level now.
+    pub fn apply(&self, hw: &mut impl Hardware) {
+        let levels = self.outputs();
+        for m in Motor::ALL {
+            hw.drive(m, levels.motor(m));
+        }
+        for o in Output::ALL {
+            hw.set(o, levels.output(o));
+        }
+    }
+
+    /// The counters.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// The most recent error since reset.
+    pub fn last_error(&self) -> ErrorCode {
+        self.last_error
+    }
+
+    /// Why the MCU last reset.
+    pub fn reset_cause(&self) -> ResetCause {
+        self.reset_cause
+    }
+
+    /// The motion state (targets and ramped speeds).
+    pub fn motion(&self) -> &Motion {
+        &self.motion
+    }
+
+    /// True once the supervisor saw a stall and withholds the watchdog feed.
+    pub fn stalled(&self) -> bool {
+        self.supervisor.stalled()
+    }
+}
+
+/// A [`Controller`], its [`Target`] and the board's [`Hardware`] for one thread of control.
+///
+/// Every bus event is handled to completion: frames are obeyed and a new snapshot installed
+/// before the next event, as an interrupt-driven board does between transactions.
+///
+/// ```
+/// use hull_controller::{Config, Hull, Instant};
+/// use hull_controller::target::{BusEvent, Direction};
+/// # use hull_controller::hw::*; use hull_controller::scale::*;
+/// # struct Board; impl Motors for Board { fn drive(&mut self, _: Motor, _: Duty) {} }
+/// # impl Outputs for Board { fn set(&mut self, _: Output, _: bool) {} }
+/// # impl BatteryAdc for Board { fn sample(&mut self) -> Option<AdcRaw> { AdcRaw::new(443) } }
+/// # impl PositionSource for Board {} impl GpsSource for Board {}
+/// # impl Watchdog for Board { fn feed(&mut self) {} }
+/// let mut hull = Hull::new(Config::DEFAULT, Default::default(), Board).unwrap();
+/// let now = Instant::from_millis(0);
+/// hull.tick(now);
+/// hull.write(now, &[0x20, 150]); // Tracks Move +50 %
+/// assert_eq!(hull.controller().motion().target(hull_controller::wire::Axis::Move).get(), 50);
+/// hull.write(now, &[0xF0]);
+/// hull.bus(now, BusEvent::Start(Direction::Read));
+/// let status = hull.bus(now, BusEvent::Read).unwrap();
+/// hull.bus(now, BusEvent::Stop);
+/// assert_eq!(status & 0x20, 0x20, "battery relay closed");
+/// ```
+#[derive(Debug)]
+pub struct Hull<H> {
+    controller: Controller,
+    target: Target,
+    hw: H,
+}
+
+impl<H: Hardware> Hull<H> {
+    /// Every output off; the first [`Hull::tick`] takes the first battery sample.
+    pub fn new(config: Config, reset_cause: ResetCause, mut hw: H) -> Result<Hull<H>, ConfigError> {
+        let mut controller = Controller::new(config, reset_cause)?;
+        controller.apply(&mut hw);
+        let target = Target::new(config.address, controller.render());
+        Ok(Hull {
+            controller,
+            target,
+            hw,
+        })
+    }
+
+    fn sync(&mut self, now: Instant) {
+        self.controller.notes(self.target.take_notes());
+        while let Some(frame) = self.target.take_frame() {
+            self.controller.handle(now, &frame, &mut self.hw);
+        }
+        // Events are handled one at a time, so no read is ever half-served here.
+        let r = self.controller.render();
+        self.target.install(&r);
+    }
+
+    /// One bus event; for [`BusEvent::Read`] the byte sent.
+    pub fn bus(&mut self, now: Instant, event: BusEvent) -> Option<u8> {
+        let out = self.target.event(event);
+        if !matches!(event, BusEvent::Write(_) | BusEvent::Read) {
+            self.sync(now);
+        }
+        out
+    }
+
+    /// One whole write transaction (START, address+W, `bytes`, STOP).
+    pub fn write(&mut self, now: Instant, bytes: &[u8]) {
+        self.bus(now, BusEvent::Start(crate::target::Direction::Write));
+        for &b in bytes {
+            self.bus(now, BusEvent::Write(b));
+        }
+        self.bus(now, BusEvent::Stop);
+    }
+
+    /// Periodic work at `now`, with the I2C-timeout watch.
+    pub fn tick(&mut self, now: Instant) {
+        if self.controller.watch_bus(now, self.target.open_transaction()) {
+            self.target.abandon();
+        }
+        self.controller.tick(now, &mut self.hw);
+        self.sync(now);
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// The bus target.
+    pub fn target(&self) -> &Target {
+        &self.target
+    }
+
+    /// The hardware.
+    pub fn hw(&self) -> &H {
+        &self.hw
+    }
+
+    /// The hardware, mutably (a simulation changes its inputs).
+    pub fn hw_mut(&mut self) -> &mut H {
+        &mut self.hw
+    }
+
+    /// When [`Hull::tick`] next has work.
+    pub fn poll_at(&self, now: Instant) -> Instant {
+        self.controller.poll_at(now)
+    }
+
+    /// Hands the hardware back.
+    pub fn destroy(self) -> H {
+        self.hw
+    }
+}

@@ -1,0 +1,55 @@
+//! # hull-controller
+//!
+//! The I2C command protocol of an RC tank's hull controller (an ATmega328P I2C target at
+//! 0x08, a Raspberry Pi as the master), as a portable `no_std` library with no allocation,
+//! no `unsafe` and no panic on any input.
+//!
+//! - [`wire`]: command codes, [`wire::decode`] of one write into a typed [`wire::Command`] or
+//!   a typed [`wire::DecodeError`], the response layouts of [`wire::response`], the
+//!   [`wire::Status`] byte and the SMBus [`wire::Pec`]. No state.
+//! - [`scale`]: the maps between the wire's 0–200 scale, percent, the arcade mix, deadband,
+//!   battery compensation, PWM [`scale::Duty`] and ADC → centivolts ([`scale::AdcScale`]),
+//!   all in integer arithmetic sized for an 8-bit MCU.
+//! - [`machines`]: the timing state machines (motor ramps, cannon pulse and cooldown, blink,
+//!   battery monitor, I2C-timeout watch, watchdog supervisor) on a wrapping millisecond clock
+//!   that the caller passes in ([`Instant`]).
+//! - [`Controller`]: protocol v1's state; [`target::Target`]: the bus side, small enough for
+//!   an interrupt; [`Hull`]: both with a board's [`hw::Hardware`] for one thread of control.
+//! - [`hw`]: the hardware boundary as small traits. The core owns no pins.
+//! - [`Config`]: the spec's numbers as defaults, in one place.
+//!
+//! The specification is the *Hull Controller API Reference*; where it is silent, the
+//! project's `PROTOCOL.md` decides. Both are summarised in the README's protocol table.
+//!
+//! ## Example
+//!
+//! ```
+//! use hull_controller::wire::{decode, Axis, Command, Percent};
+//!
+//! // The spec's Python example: bus.write_byte_data(0x08, 0x20, 150)
+//! let frame = decode(0x08, &[0x20, 150])?;
+//! assert_eq!(frame.command, Command::Speed(Axis::Move, Percent::new(50).unwrap()));
+//! # Ok::<(), hull_controller::wire::DecodeError>(())
+//! ```
+//!
+//! ## Features
+//!
+//! - `defmt`: `defmt::Format` on the public types.
+//! - `arbitrary`: `arbitrary::Arbitrary` on commands, values and bus events, for fuzzing.
+
+#![no_std]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+pub mod config;
+pub mod controller;
+pub mod hw;
+pub mod machines;
+pub mod scale;
+pub mod target;
+pub mod time;
+pub mod wire;
+
+pub use config::Config;
+pub use controller::{Controller, Hull};
+pub use time::{Duration, Instant};

@@ -1,0 +1,215 @@
+//! The battery monitor: a sample every check interval (spec §8: 2000 ms), a moving average
+//! (PROTOCOL.md §8: 10 samples), the voltage fault with hysteresis (PROTOCOL.md §3).
+
+use crate::config::Config;
+use crate::scale::{div_round, AdcRaw};
+use crate::time::{Duration, Instant, Ticker};
+use crate::wire::response::BatteryStatus;
+
+const WINDOW: usize = Config::MAX_BATTERY_WINDOW as usize;
+
+/// A change of the voltage fault.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum BatteryEvent {
+    /// The filtered voltage fell below the cut-off.
+    FaultRaised,
+    /// The filtered voltage rose above cut-off + hysteresis.
+    FaultCleared,
+}
+
+/// Samples, filter and fault state of the battery.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct BatteryMonitor {
+    samples: [u16; WINDOW],
+    len: u8,
+    head: u8,
+    sum: u32,
+    fault: bool,
+    ticker: Ticker,
+    /// A check came due but the ADC had no conversion ready: try at the next poll.
+    pending: bool,
+}
+
+impl BatteryMonitor {
+    /// No reading yet; the first check is due at the first poll.
+    pub const fn new(interval: Duration) -> BatteryMonitor {
+        BatteryMonitor {
+            samples: [0; WINDOW],
+            len: 0,
+            head: 0,
+            sum: 0,
+            fault: false,
+            ticker: Ticker::new(interval),
+            pending: false,
+        }
+    }
+
+    /// Runs a battery check when one is due at `now`, taking one sample from `sample`.
+    pub fn poll(
+        &mut self,
+        now: Instant,
+        config: &Config,
+        sample: impl FnOnce() -> Option<AdcRaw>,
+    ) -> Option<BatteryEvent> {
+        if self.ticker.poll(now) {
+            self.pending = true;
+        }
+        if !self.pending {
+            return None;
+        }
+        let raw = sample()?;
+        self.pending = false;
+        self.push(config.adc_scale.centivolts(raw), config.battery_window);
+        self.update_fault(config)
+    }
+
+    fn push(&mut self, cv: u16, window: u8) {
+        let window = window.clamp(1, WINDOW as u8);
+        if self.len >= window {
+            // Drop the oldest sample: the one `len` places behind the head.
+            let oldest = (self.head as usize + WINDOW - self.len as usize) % WINDOW;
+            self.sum -= self.samples[oldest] as u32;
+            self.len -= 1;
+        }
+        self.samples[self.head as usize] = cv;
+        self.sum += cv as u32;
+        self.head = ((self.head as usize + 1) % WINDOW) as u8;
+        self.len += 1;
+    }
+
+    fn update_fault(&mut self, config: &Config) -> Option<BatteryEvent> {
+        let v = self.filtered_cv()?;
+        if !self.fault && v < config.cutoff_cv {
+            self.fault = true;
+            Some(BatteryEvent::FaultRaised)
+        } else if self.fault && v as u32 > config.cutoff_cv as u32 + config.hysteresis_cv as u32 {
+            self.fault = false;
+            Some(BatteryEvent::FaultCleared)
+        } else {
+            None
+        }
+    }
+
+    /// The moving average in centivolts, rounded; `None` before the first sample.
+    pub fn filtered_cv(&self) -> Option<u16> {
+        if self.len == 0 {
+            None
+        } else {
+            Some(div_round(self.sum, self.len as u16) as u16)
+        }
+    }
+
+    /// True while the voltage fault is active.
+    pub fn fault(&self) -> bool {
+        self.fault
+    }
+
+    /// True when the latest filtered reading exists and is above the cut-off.
+    pub fn above_cutoff(&self, config: &Config) -> bool {
+        matches!(self.filtered_cv(), Some(v) if v > config.cutoff_cv)
+    }
+
+    /// The status of 0xE0 byte 4.
+    pub fn status(&self, config: &Config) -> BatteryStatus {
+        match self.filtered_cv() {
+            None => BatteryStatus::NoReading,
+            Some(_) if self.fault => BatteryStatus::Fault,
+            Some(v) if v < config.low_warning_cv => BatteryStatus::Low,
+            Some(_) => BatteryStatus::Ok,
+        }
+    }
+
+    /// The next battery check.
+    pub fn poll_at(&self, now: Instant) -> Instant {
+        if self.pending {
+            now
+        } else {
+            self.ticker.next().unwrap_or(now)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg() -> Config {
+        Config::DEFAULT
+    }
+
+    /// The raw reading nearest to `cv` under the default divider.
+    fn raw_for(cv: u16) -> AdcRaw {
+        let s = cfg().adc_scale;
+        (0..=1023)
+            .map(|r| AdcRaw::new(r).unwrap())
+            .min_by_key(|&r| (s.centivolts(r) as i32 - cv as i32).abs())
+            .unwrap()
+    }
+
+    #[test]
+    fn checks_every_2000_ms_from_the_first_poll() {
+        let c = cfg();
+        let mut b = BatteryMonitor::new(Duration::from_millis(2000));
+        let mut taken = 0;
+        let t0 = u32::MAX - 1000;
+        for dt in 0..=4000u32 {
+            b.poll(Instant::from_millis(t0.wrapping_add(dt)), &c, || {
+                taken += 1;
+                Some(raw_for(1200))
+            });
+            let want = 1 + dt / 2000;
+            assert_eq!(taken, want, "at +{dt}");
+        }
+    }
+
+    #[test]
+    fn moving_average_over_the_samples_so_far() {
+        let c = cfg();
+        let mut b = BatteryMonitor::new(Duration::from_millis(1));
+        assert_eq!(b.filtered_cv(), None);
+        assert_eq!(b.status(&c), BatteryStatus::NoReading);
+        let r1 = raw_for(1200);
+        let r2 = raw_for(1000);
+        let v1 = c.adc_scale.centivolts(r1);
+        let v2 = c.adc_scale.centivolts(r2);
+        b.poll(Instant::from_millis(0), &c, || Some(r1));
+        assert_eq!(b.filtered_cv(), Some(v1));
+        b.poll(Instant::from_millis(1), &c, || Some(r2));
+        assert_eq!(b.filtered_cv(), Some(((v1 as u32 + v2 as u32 + 1) / 2) as u16));
+        for t in 2..12 {
+            b.poll(Instant::from_millis(t), &c, || Some(r2));
+        }
+        assert_eq!(b.filtered_cv(), Some(v2), "window of 10 has forgotten the first");
+    }
+
+    #[test]
+    fn fault_with_hysteresis() {
+        let c = Config { battery_window: 1, ..cfg() };
+        let mut b = BatteryMonitor::new(Duration::from_millis(1));
+        let mut t = 0;
+        let mut feed = |b: &mut BatteryMonitor, cv| {
+            t += 1;
+            b.poll(Instant::from_millis(t), &c, || Some(raw_for(cv)))
+        };
+        assert_eq!(feed(&mut b, 700), None);
+        assert_eq!(feed(&mut b, 590), Some(BatteryEvent::FaultRaised));
+        assert_eq!(b.status(&c), BatteryStatus::Fault);
+        assert_eq!(feed(&mut b, 620), None, "inside the hysteresis");
+        assert!(b.fault());
+        assert_eq!(feed(&mut b, 640), Some(BatteryEvent::FaultCleared));
+        assert_eq!(b.status(&c), BatteryStatus::Low);
+    }
+
+    #[test]
+    fn adc_not_ready_retries_next_poll() {
+        let c = cfg();
+        let mut b = BatteryMonitor::new(Duration::from_millis(2000));
+        b.poll(Instant::from_millis(0), &c, || None);
+        assert_eq!(b.poll_at(Instant::from_millis(1)), Instant::from_millis(1));
+        b.poll(Instant::from_millis(1), &c, || Some(raw_for(1200)));
+        assert!(b.filtered_cv().is_some());
+        assert_eq!(b.poll_at(Instant::from_millis(2)), Instant::from_millis(2000));
+    }
+}

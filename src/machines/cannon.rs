@@ -1,0 +1,157 @@
+//! The cannon: a pulse of 1–255 ms, then a cooldown measured from the end of the pulse
+//! (spec §8: 2000 ms; PROTOCOL.md §2).
+
+use crate::time::{Duration, Instant};
+
+/// Where the cannon is in its cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum CannonState {
+    /// Ready to fire.
+    #[default]
+    Ready,
+    /// The trigger output is on until the deadline.
+    Firing {
+        /// End of the pulse.
+        until: Instant,
+    },
+    /// Cooling down until the deadline.
+    Cooldown {
+        /// End of the cooldown.
+        until: Instant,
+    },
+}
+
+/// Why a fire command was not obeyed (ignored and counted, no error: PROTOCOL.md §2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum FireError {
+    /// A pulse is in progress.
+    Firing,
+    /// The cooldown has not elapsed.
+    CoolingDown,
+}
+
+/// The cannon's pulse and cooldown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Cannon {
+    state: CannonState,
+}
+
+impl Cannon {
+    /// Ready.
+    pub const fn new() -> Cannon {
+        Cannon { state: CannonState::Ready }
+    }
+
+    /// The state now (call [`Cannon::poll`] first).
+    pub fn state(&self) -> CannonState {
+        self.state
+    }
+
+    /// True when ready to fire.
+    pub fn is_ready(&self) -> bool {
+        self.state == CannonState::Ready
+    }
+
+    /// True while the trigger output is on.
+    pub fn is_firing(&self) -> bool {
+        matches!(self.state, CannonState::Firing { .. })
+    }
+
+    /// Starts a pulse of `pulse_ms` (≥ 1) at `now`, if ready.
+    pub fn fire(&mut self, now: Instant, pulse_ms: u8) -> Result<(), FireError> {
+        match self.state {
+            CannonState::Ready => {
+                self.state = CannonState::Firing {
+                    until: now + Duration::from_millis(pulse_ms as u32),
+                };
+                Ok(())
+            }
+            CannonState::Firing { .. } => Err(FireError::Firing),
+            CannonState::Cooldown { .. } => Err(FireError::CoolingDown),
+        }
+    }
+
+    /// Cuts a pulse short at `now` (E-stop, failsafe); the cooldown starts now.
+    pub fn cut(&mut self, now: Instant, cooldown: Duration) {
+        if self.is_firing() {
+            self.state = CannonState::Cooldown { until: now + cooldown };
+        }
+    }
+
+    /// Advances to `now`: a pulse ends at its deadline and the cooldown starts there.
+    pub fn poll(&mut self, now: Instant, cooldown: Duration) {
+        if let CannonState::Firing { until } = self.state {
+            if now.reached(until) {
+                self.state = CannonState::Cooldown { until: until + cooldown };
+            }
+        }
+        if let CannonState::Cooldown { until } = self.state {
+            if now.reached(until) {
+                self.state = CannonState::Ready;
+            }
+        }
+    }
+
+    /// The next deadline, if any.
+    pub fn poll_at(&self) -> Option<Instant> {
+        match self.state {
+            CannonState::Ready => None,
+            CannonState::Firing { until } | CannonState::Cooldown { until } => Some(until),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const COOL: Duration = Duration::from_millis(2000);
+
+    fn t(ms: u32) -> Instant {
+        Instant::from_millis(ms)
+    }
+
+    #[test]
+    fn pulse_then_cooldown_from_its_end() {
+        let mut c = Cannon::new();
+        c.fire(t(100), 128).unwrap();
+        c.poll(t(227), COOL);
+        assert!(c.is_firing());
+        c.poll(t(228), COOL);
+        assert_eq!(c.state(), CannonState::Cooldown { until: t(2228) });
+        assert_eq!(c.fire(t(2000), 5), Err(FireError::CoolingDown));
+        c.poll(t(2227), COOL);
+        assert!(!c.is_ready());
+        c.poll(t(2228), COOL);
+        assert!(c.is_ready());
+    }
+
+    #[test]
+    fn late_poll_still_measures_from_the_pulse_end() {
+        let mut c = Cannon::new();
+        c.fire(t(0), 10).unwrap();
+        c.poll(t(3000), COOL);
+        assert!(c.is_ready());
+    }
+
+    #[test]
+    fn across_the_wrap() {
+        let mut c = Cannon::new();
+        let start = u32::MAX - 50;
+        c.fire(t(start), 100).unwrap();
+        assert_eq!(c.fire(t(start + 1), 1), Err(FireError::Firing));
+        c.poll(t(start.wrapping_add(100)), COOL);
+        assert_eq!(c.poll_at(), Some(t(start.wrapping_add(2100))));
+    }
+
+    #[test]
+    fn cut_starts_cooldown_now() {
+        let mut c = Cannon::new();
+        c.fire(t(0), 200).unwrap();
+        c.cut(t(50), COOL);
+        assert_eq!(c.state(), CannonState::Cooldown { until: t(2050) });
+    }
+}

@@ -1,0 +1,281 @@
+//! Scaling maps, all in integer arithmetic (PROTOCOL.md §2, §8).
+//!
+//! Designed for the ATmega328P: no `u64` at run time, no `u32` division from the compiler's
+//! runtime library (about 1.1 KB of flash there); the one `u32` division, done once per battery
+//! sample, is [`div_round`]'s shift-and-subtract loop.
+//!
+//! No function here panics: every division has a non-zero divisor by construction.
+
+use crate::wire::Percent;
+
+/// Rounded `n / d` by shift-and-subtract; `u32::MAX` when `d` is 0.
+///
+/// Small on an 8-bit MCU, and exact: equal to `(n + d / 2) / d` computed without overflow.
+pub const fn div_round(n: u32, d: u16) -> u32 {
+    if d == 0 {
+        return u32::MAX;
+    }
+    let d = d as u32;
+    // Quotient and remainder of n / d, one bit at a time; r < 2d < 2^17 throughout.
+    let mut q: u32 = 0;
+    let mut r: u32 = 0;
+    let mut i = 32;
+    while i > 0 {
+        i -= 1;
+        r = (r << 1) | ((n >> i) & 1);
+        if r >= d {
+            r -= d;
+            q |= 1 << i;
+        }
+    }
+    // Round half up: r / d >= 1/2.
+    if r * 2 >= d && q < u32::MAX {
+        q + 1
+    } else {
+        q
+    }
+}
+
+/// The arcade mix of the two held track axes: left = move + turn, right = move − turn,
+/// each clamped to ±100 % (PROTOCOL.md §2).
+pub const fn mix(move_: Percent, turn: Percent) -> (Percent, Percent) {
+    let m = move_.get() as i16;
+    let t = turn.get() as i16;
+    (Percent::saturating(m + t), Percent::saturating(m - t))
+}
+
+/// One ramp step: `current` moves toward `target` by at most `step` percent.
+pub const fn ramp(current: Percent, target: Percent, step: u8) -> Percent {
+    let c = current.get() as i16;
+    let t = target.get() as i16;
+    let s = step as i16;
+    let next = if t > c + s {
+        c + s
+    } else if t < c - s {
+        c - s
+    } else {
+        t
+    };
+    Percent::saturating(next)
+}
+
+/// A speed whose magnitude is below `threshold` percent drives 0.
+pub const fn deadband(speed: Percent, threshold: u8) -> Percent {
+    if speed.magnitude() < threshold {
+        Percent::ZERO
+    } else {
+        speed
+    }
+}
+
+/// Battery compensation factor nominal / measured, in 1/256, clamped to 0.8…1.3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Compensation(u16);
+
+impl Compensation {
+    /// 0.8 in 1/256, rounded up so the factor never goes below 0.8.
+    pub const MIN_Q8: u16 = 205;
+    /// 1.3 in 1/256, rounded down so the factor never exceeds 1.3.
+    pub const MAX_Q8: u16 = 332;
+    /// No compensation.
+    pub const UNITY: Compensation = Compensation(256);
+
+    /// nominal / measured, clamped to 0.8…1.3 (PROTOCOL.md §2).
+    pub const fn new(nominal_cv: u16, measured_cv: u16) -> Compensation {
+        let q = div_round((nominal_cv as u32) << 8, measured_cv);
+        let q = if q > Self::MAX_Q8 as u32 {
+            Self::MAX_Q8
+        } else if q < Self::MIN_Q8 as u32 {
+            Self::MIN_Q8
+        } else {
+            q as u16
+        };
+        Compensation(q)
+    }
+
+    /// The factor in 1/256.
+    pub const fn q8(self) -> u16 {
+        self.0
+    }
+}
+
+/// A signed PWM duty, −255…=+255; the sign is the direction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Duty(i16);
+
+impl Duty {
+    /// Stopped.
+    pub const ZERO: Duty = Duty(0);
+
+    /// `Some` when within −255…=+255.
+    pub const fn new(duty: i16) -> Option<Duty> {
+        if duty >= -255 && duty <= 255 {
+            Some(Duty(duty))
+        } else {
+            None
+        }
+    }
+
+    /// The signed duty.
+    pub const fn get(self) -> i16 {
+        self.0
+    }
+
+    /// The 8-bit compare value, 0…=255.
+    pub const fn magnitude(self) -> u8 {
+        self.0.unsigned_abs() as u8
+    }
+
+    /// True for forward (positive) drive.
+    pub const fn is_forward(self) -> bool {
+        self.0 > 0
+    }
+}
+
+/// PWM duty of a speed: |speed| × compensation × 255 / 100, the sign as direction, at most 255
+/// (PROTOCOL.md §2). The compensated speed is rounded to a whole percent first.
+pub const fn duty(speed: Percent, compensation: Compensation) -> Duty {
+    let mag = speed.magnitude() as u16;
+    let comp = (mag * compensation.q8() + 128) >> 8;
+    let comp = if comp > 100 { 100 } else { comp };
+    let d = (comp * 255 / 100) as i16;
+    if speed.get() < 0 {
+        Duty(-d)
+    } else {
+        Duty(d)
+    }
+}
+
+/// A 10-bit ADC reading, 0…=1023.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct AdcRaw(u16);
+
+impl AdcRaw {
+    /// The full-scale reading.
+    pub const MAX: u16 = 1023;
+
+    /// `Some` when within 0…=1023.
+    pub const fn new(raw: u16) -> Option<AdcRaw> {
+        if raw <= Self::MAX {
+            Some(AdcRaw(raw))
+        } else {
+            None
+        }
+    }
+
+    /// The reading.
+    pub const fn get(self) -> u16 {
+        self.0
+    }
+}
+
+/// ADC reading → battery centivolts (spec §6.2): V = raw / 1023 × Vref × (R1 + R2) / R2.
+///
+/// Holds the factor in 1/65536 cV per count, computed once (in a `const` where the board
+/// wants it at compile time); each conversion is one `u32` multiply and a shift.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct AdcScale {
+    q16: u32,
+}
+
+impl AdcScale {
+    /// The spec's defaults: Vref 5.0 V, R1 100 kΩ, R2 22 kΩ (scale ≈ 5.545).
+    pub const DEFAULT: AdcScale = match AdcScale::new(5000, 100_000, 22_000) {
+        Some(s) => s,
+        None => AdcScale { q16: 0 },
+    };
+
+    /// The scale for a reference of `vref_mv` millivolts and a divider R1 (top), R2 (bottom)
+    /// in ohms. `None` when R2 is 0, Vref is 0, or full scale would exceed 655.35 V.
+    pub const fn new(vref_mv: u16, r1_ohm: u32, r2_ohm: u32) -> Option<AdcScale> {
+        if r2_ohm == 0 || vref_mv == 0 {
+            return None;
+        }
+        let num = vref_mv as u64 * (r1_ohm as u64 + r2_ohm as u64) * 65536;
+        let den = 10 * 1023 * r2_ohm as u64;
+        let q16 = (num + den / 2) / den;
+        // The largest conversion, 1023 × q16 + 2¹⁵, must fit a u32, and its result a u16.
+        if q16 * 1023 + 32768 > u32::MAX as u64 || (q16 * 1023 + 32768) >> 16 > u16::MAX as u64 {
+            return None;
+        }
+        Some(AdcScale { q16: q16 as u32 })
+    }
+
+    /// The reading in centivolts, rounded to the nearest.
+    pub const fn centivolts(&self, raw: AdcRaw) -> u16 {
+        ((raw.0 as u32 * self.q16 + 32768) >> 16) as u16
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(v: i8) -> Percent {
+        Percent::new(v).unwrap()
+    }
+
+    #[test]
+    fn div_round_matches_the_compiler() {
+        for (n, d) in [(0u32, 1u16), (7, 2), (5, 2), (307_200, 1201), (u32::MAX - 1, 1), (u32::MAX, 3), (1, 3), (u32::MAX, u16::MAX)] {
+            let want = ((n as u64 + d as u64 / 2) / d as u64) as u32;
+            assert_eq!(div_round(n, d), want, "{n}/{d}");
+        }
+        assert_eq!(div_round(5, 0), u32::MAX);
+    }
+
+    #[test]
+    fn mixing_clamps() {
+        assert_eq!(mix(p(50), p(0)), (p(50), p(50)));
+        assert_eq!(mix(p(50), p(20)), (p(70), p(30)));
+        assert_eq!(mix(p(100), p(100)), (p(100), p(0)));
+        assert_eq!(mix(p(-100), p(100)), (p(0), p(-100)));
+        assert_eq!(mix(p(-80), p(-80)), (p(-100), p(0)));
+    }
+
+    #[test]
+    fn ramp_steps() {
+        assert_eq!(ramp(p(0), p(100), 5), p(5));
+        assert_eq!(ramp(p(98), p(100), 5), p(100));
+        assert_eq!(ramp(p(0), p(-3), 5), p(-3));
+        assert_eq!(ramp(p(-100), p(100), 100), p(0));
+    }
+
+    #[test]
+    fn deadband_and_duty() {
+        assert_eq!(deadband(p(19), 20), p(0));
+        assert_eq!(deadband(p(-20), 20), p(-20));
+        assert_eq!(duty(p(100), Compensation::UNITY).get(), 255);
+        assert_eq!(duty(p(50), Compensation::UNITY).get(), 127);
+        assert_eq!(duty(p(-50), Compensation::UNITY).get(), -127);
+        assert_eq!(duty(p(0), Compensation::UNITY).get(), 0);
+        // 1.3 × 100 % saturates at full duty.
+        assert_eq!(duty(p(100), Compensation::new(1200, 600)).get(), 255);
+    }
+
+    #[test]
+    fn compensation_clamps() {
+        assert_eq!(Compensation::new(1200, 1200), Compensation::UNITY);
+        assert_eq!(Compensation::new(1200, 2000).q8(), Compensation::MIN_Q8);
+        assert_eq!(Compensation::new(1200, 100).q8(), Compensation::MAX_Q8);
+        assert_eq!(Compensation::new(1200, 0).q8(), Compensation::MAX_Q8);
+        assert_eq!(Compensation::new(1200, 1000).q8(), 307);
+    }
+
+    #[test]
+    fn adc_defaults() {
+        let s = AdcScale::DEFAULT;
+        assert_eq!(s.centivolts(AdcRaw::new(0).unwrap()), 0);
+        // 443 / 1023 × 5 × 122 / 22 = 12.007 V
+        assert_eq!(s.centivolts(AdcRaw::new(443).unwrap()), 1201);
+        // 1023 → 27.727 V
+        assert_eq!(s.centivolts(AdcRaw::new(1023).unwrap()), 2773);
+        assert!(AdcRaw::new(1024).is_none());
+        assert!(AdcScale::new(5000, 1, 0).is_none());
+        assert!(AdcScale::new(5000, 100_000_000, 1).is_none());
+    }
+}

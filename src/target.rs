@@ -1,0 +1,582 @@
+//! The bus target: the I2C slave side, small enough to run in an interrupt.
+//!
+//! [`Target`] consumes bus events (a start with its direction, written bytes, read requests,
+//! a stop), collects each write into a [`RawFrame`] and hands whole frames to the main loop
+//! through a small queue. Reads are served from [`Responses`], a snapshot the main loop
+//! rendered *before* the read began, so answering a read byte is a table lookup: the slave
+//! barely stretches the clock (the Raspberry Pi's I2C controller mishandles clock stretching).
+//!
+//! The target applies the protocol's selection rules itself (PROTOCOL.md §1): a query frame
+//! selects its response at once, so a query written and read back in one combined
+//! transaction returns that query's data with no race against the main loop. It also applies
+//! a read's side effects on what later reads see: the 0xEF sequence number and the clearing of
+//! the latched error bit (PROTOCOL.md §4, §8), and tells the main loop about them.
+//!
+//! # Guarantees
+//!
+//! No method panics on any sequence of events; every index is bounds-checked by `get`.
+
+use crate::wire::pec::{read_address, write_address};
+use crate::wire::response::{next_sequence, AllSensors};
+use crate::wire::{self, Command, Pec, Query, Status, MAX_FRAME};
+
+/// Direction of a transaction, from the address byte's R/W bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
+pub enum Direction {
+    /// Master writes.
+    Write,
+    /// Master reads.
+    Read,
+}
+
+/// One bus event at the target, as an I2C peripheral reports it (compare rp2040-hal's
+/// `i2c::peripheral::Event`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
+pub enum BusEvent {
+    /// START or repeated START with our address; a start inside an open transaction is a
+    /// repeated START.
+    Start(Direction),
+    /// The master wrote a byte.
+    Write(u8),
+    /// The master clocks a byte out of us (answered by [`Target::read_byte`]).
+    Read,
+    /// STOP.
+    Stop,
+}
+
+/// One received write, as many bytes as the master sent (bytes past [`MAX_FRAME`] + 1 are
+/// counted, not kept).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct RawFrame {
+    bytes: [u8; MAX_FRAME + 1],
+    len: u8,
+}
+
+impl RawFrame {
+    /// A frame of these bytes (longer input is counted, not kept).
+    pub fn new(bytes: &[u8]) -> RawFrame {
+        let mut f = RawFrame::default();
+        for &b in bytes {
+            f.push(b);
+        }
+        f
+    }
+
+    /// Appends a byte.
+    pub fn push(&mut self, b: u8) {
+        if let Some(slot) = self.bytes.get_mut(self.len as usize) {
+            *slot = b;
+        }
+        self.len = self.len.saturating_add(1);
+    }
+
+    /// The number of bytes the master wrote (saturating at 255).
+    pub fn len(&self) -> usize {
+        self.len as usize
+    }
+
+    /// True for an address-only write.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The bytes kept: all of them when the frame is no longer than [`MAX_FRAME`] + 1.
+    pub fn kept(&self) -> &[u8] {
+        let n = (self.len as usize).min(self.bytes.len());
+        self.bytes.get(..n).unwrap_or(&[])
+    }
+
+    /// Decodes the frame (see [`wire::decode`]); a frame longer than any the protocol defines
+    /// is an unknown code or a wrong length.
+    pub fn decode(&self, address: u8) -> Result<wire::Frame, wire::DecodeError> {
+        if self.len() > MAX_FRAME {
+            let code = self.bytes[0];
+            return Err(match wire::Code::from(code) {
+                wire::Code::Unknown(c) => wire::DecodeError::UnknownCode(c),
+                _ => wire::DecodeError::WrongLength { code, len: self.len() },
+            });
+        }
+        wire::decode(address, self.kept())
+    }
+}
+
+/// Every response, rendered by the main loop from one consistent state (PROTOCOL.md §1).
+///
+/// The status byte is rendered twice: as it is, and with the latched error cleared, which is
+/// what reads after a status read see until the next snapshot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Responses {
+    /// Generation of this snapshot (wrapping).
+    pub generation: u8,
+    /// The status byte.
+    pub status: Status,
+    /// The status byte once its latched error is cleared.
+    pub status_cleared: Status,
+    /// 0xE0.
+    pub battery: [u8; 5],
+    /// 0xE1.
+    pub position: [u8; 4],
+    /// 0xE2.
+    pub cannon: u8,
+    /// 0xE3.
+    pub gps: [u8; 8],
+    /// 0xEF; bytes 0 (status) and 15 (sequence) are filled in by the target.
+    pub all_sensors: [u8; 16],
+}
+
+/// What reads did since the main loop last looked, so the controller can follow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ReadNotes {
+    /// The generation of the snapshot whose status byte was last read, if one was.
+    pub status_read: Option<u8>,
+    /// Reads of 0xEF completed.
+    pub all_sensors_reads: u8,
+    /// Frames dropped because the queue was full.
+    pub dropped: u8,
+}
+
+/// Frames the target holds for the main loop.
+pub const QUEUE: usize = 4;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+enum Phase {
+    Idle,
+    Writing,
+    Reading,
+}
+
+/// The bus target. See the module docs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Target {
+    address: u8,
+    phase: Phase,
+    transaction: u8,
+    rx: RawFrame,
+    /// PEC of the write part so far (address byte included).
+    write_pec: Pec,
+    /// This transaction had a write before its read.
+    combined: bool,
+    selected: Query,
+    read_query: Query,
+    read_pos: u8,
+    read_pec: Pec,
+    /// `read_pec` still lacks the address byte of the read.
+    read_pec_fresh: bool,
+    responses: Responses,
+    status_was_read: bool,
+    sequence: u8,
+    notes: ReadNotes,
+    queue: [RawFrame; QUEUE],
+    queue_head: u8,
+    queue_len: u8,
+}
+
+impl Target {
+    /// A target at `address`, selecting Get Status (PROTOCOL.md §1), serving `responses`.
+    pub fn new(address: u8, responses: Responses) -> Target {
+        Target {
+            address,
+            phase: Phase::Idle,
+            transaction: 0,
+            rx: RawFrame::default(),
+            write_pec: Pec::new(),
+            combined: false,
+            selected: Query::Status,
+            read_query: Query::Status,
+            read_pos: 0,
+            read_pec: Pec::new(),
+            read_pec_fresh: false,
+            responses,
+            status_was_read: false,
+            sequence: 0,
+            notes: ReadNotes::default(),
+            queue: [RawFrame::default(); QUEUE],
+            queue_head: 0,
+            queue_len: 0,
+        }
+    }
+
+    /// Feeds one event; for [`BusEvent::Read`] returns the byte to send.
+    pub fn event(&mut self, event: BusEvent) -> Option<u8> {
+        match event {
+            BusEvent::Start(dir) => {
+                self.start(dir);
+                None
+            }
+            BusEvent::Write(b) => {
+                self.write(b);
+                None
+            }
+            BusEvent::Read => Some(self.read_byte()),
+            BusEvent::Stop => {
+                self.stop();
+                None
+            }
+        }
+    }
+
+    /// START or repeated START with our address.
+    pub fn start(&mut self, dir: Direction) {
+        match self.phase {
+            Phase::Idle => {
+                self.transaction = self.transaction.wrapping_add(1);
+                self.combined = false;
+            }
+            Phase::Writing => {
+                self.close_write();
+                self.combined = true;
+            }
+            Phase::Reading => {
+                self.close_read();
+                self.combined = false;
+            }
+        }
+        match dir {
+            Direction::Write => {
+                self.phase = Phase::Writing;
+                self.rx = RawFrame::default();
+                self.write_pec = Pec::new().update(write_address(self.address));
+            }
+            Direction::Read => {
+                self.phase = Phase::Reading;
+                self.read_query = self.selected;
+                self.read_pos = 0;
+                self.read_pec = if self.combined {
+                    self.write_pec
+                } else {
+                    Pec::new()
+                };
+                self.read_pec_fresh = true;
+            }
+        }
+    }
+
+    /// The master wrote `b`. Ignored outside a write.
+    pub fn write(&mut self, b: u8) {
+        if self.phase == Phase::Writing {
+            self.rx.push(b);
+            self.write_pec = self.write_pec.update(b);
+        }
+    }
+
+    /// The next byte of the read, without advancing: cheap enough to answer before releasing
+    /// the clock. Follow it with [`Target::advance_read`].
+    pub fn peek_read(&self) -> u8 {
+        let i = self.read_pos as usize;
+        let len = self.read_query.response_len();
+        if i < len {
+            self.response_byte(self.read_query, i)
+        } else if i == len {
+            self.read_pec_value()
+        } else {
+            0
+        }
+    }
+
+    /// Counts the byte [`Target::peek_read`] gave as sent and updates the read's PEC.
+    pub fn advance_read(&mut self) {
+        if self.phase != Phase::Reading {
+            return;
+        }
+        if self.read_pec_fresh {
+            self.read_pec = self.read_pec.update(read_address(self.address));
+            self.read_pec_fresh = false;
+        }
+        let i = self.read_pos as usize;
+        if i < self.read_query.response_len() {
+            self.read_pec = self.read_pec.update(self.response_byte(self.read_query, i));
+        }
+        self.read_pos = self.read_pos.saturating_add(1);
+    }
+
+    /// [`Target::peek_read`] then [`Target::advance_read`]. Outside a read, 0x00.
+    pub fn read_byte(&mut self) -> u8 {
+        if self.phase != Phase::Reading {
+            return 0;
+        }
+        let b = self.peek_read();
+        self.advance_read();
+        b
+    }
+
+    fn read_pec_value(&self) -> u8 {
+        if self.read_pec_fresh {
+            // An empty response cannot happen; keep the address byte in anyway.
+            self.read_pec.update(read_address(self.address)).value()
+        } else {
+            self.read_pec.value()
+        }
+    }
+
+    fn status_now(&self) -> u8 {
+        if self.status_was_read {
+            self.responses.status_cleared.bits()
+        } else {
+            self.responses.status.bits()
+        }
+    }
+
+    fn response_byte(&self, q: Query, i: usize) -> u8 {
+        let r = &self.responses;
+        let pick = |s: &[u8]| s.get(i).copied().unwrap_or(0);
+        match q {
+            Query::Status => self.status_now(),
+            Query::Battery => pick(&r.battery),
+            Query::Position => pick(&r.position),
+            Query::CannonStatus => r.cannon,
+            Query::Gps => pick(&r.gps),
+            Query::AllSensors => match i {
+                AllSensors::STATUS_INDEX => self.status_now(),
+                AllSensors::SEQUENCE_INDEX => self.sequence,
+                _ => pick(&r.all_sensors),
+            },
+        }
+    }
+
+    /// STOP.
+    pub fn stop(&mut self) {
+        match self.phase {
+            Phase::Idle => {}
+            Phase::Writing => self.close_write(),
+            Phase::Reading => self.close_read(),
+        }
+        self.phase = Phase::Idle;
+    }
+
+    fn close_write(&mut self) {
+        let frame = self.rx;
+        self.rx = RawFrame::default();
+        if let Ok(wire::Frame {
+            command: Command::Select(q),
+            ..
+        }) = frame.decode(self.address)
+        {
+            self.selected = q;
+        }
+        if frame.is_empty() {
+            return;
+        }
+        if self.queue_len as usize >= QUEUE {
+            self.notes.dropped = self.notes.dropped.saturating_add(1);
+            return;
+        }
+        let tail = (self.queue_head as usize + self.queue_len as usize) % QUEUE;
+        if let Some(slot) = self.queue.get_mut(tail) {
+            *slot = frame;
+            self.queue_len += 1;
+        }
+    }
+
+    fn close_read(&mut self) {
+        if self.read_pos == 0 {
+            return;
+        }
+        match self.read_query {
+            Query::Status => self.note_status_read(),
+            Query::AllSensors => {
+                self.note_status_read();
+                self.sequence = next_sequence(self.sequence);
+                self.notes.all_sensors_reads = self.notes.all_sensors_reads.saturating_add(1);
+            }
+            _ => {}
+        }
+    }
+
+    fn note_status_read(&mut self) {
+        self.status_was_read = true;
+        self.notes.status_read = Some(self.responses.generation);
+    }
+
+    /// The next frame for the main loop, oldest first.
+    pub fn take_frame(&mut self) -> Option<RawFrame> {
+        if self.queue_len == 0 {
+            return None;
+        }
+        let f = self.queue.get(self.queue_head as usize).copied();
+        self.queue_head = ((self.queue_head as usize + 1) % QUEUE) as u8;
+        self.queue_len -= 1;
+        f
+    }
+
+    /// What reads did since the last call.
+    pub fn take_notes(&mut self) -> ReadNotes {
+        core::mem::take(&mut self.notes)
+    }
+
+    /// Installs a new snapshot. A status read since the last [`Target::take_notes`] keeps its
+    /// effect on the new snapshot.
+    pub fn install(&mut self, responses: &Responses) {
+        self.responses = *responses;
+        self.status_was_read = self.notes.status_read.is_some();
+    }
+
+    /// True when no transaction is open (a snapshot can be installed without a half-served
+    /// read).
+    pub fn is_idle(&self) -> bool {
+        self.phase == Phase::Idle
+    }
+
+    /// The number of the open transaction, for [`crate::machines::BusWatch`].
+    pub fn open_transaction(&self) -> Option<u8> {
+        match self.phase {
+            Phase::Idle => None,
+            _ => Some(self.transaction),
+        }
+    }
+
+    /// Abandons the open transaction (after an I2C timeout): its partial write is dropped.
+    pub fn abandon(&mut self) {
+        self.rx = RawFrame::default();
+        self.phase = Phase::Idle;
+    }
+
+    /// The query the next read returns.
+    pub fn selected(&self) -> Query {
+        self.selected
+    }
+
+    /// The 0xEF sequence number the next read returns.
+    pub fn sequence(&self) -> u8 {
+        self.sequence
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn snapshot() -> Responses {
+        Responses {
+            generation: 1,
+            status: Status::ERROR_STATE | Status::CANNON_READY,
+            status_cleared: Status::CANNON_READY,
+            battery: [1, 2, 3, 4, 5],
+            position: [6, 7, 8, 9],
+            cannon: 1,
+            gps: [10, 11, 12, 13, 14, 15, 16, 17],
+            all_sensors: [0xAA; 16],
+        }
+    }
+
+    fn write(t: &mut Target, bytes: &[u8]) {
+        t.start(Direction::Write);
+        for &b in bytes {
+            t.write(b);
+        }
+        t.stop();
+    }
+
+    fn read(t: &mut Target, n: usize) -> [u8; 8] {
+        let mut out = [0; 8];
+        t.start(Direction::Read);
+        for o in out.iter_mut().take(n) {
+            *o = t.read_byte();
+        }
+        t.stop();
+        out
+    }
+
+    #[test]
+    fn selects_and_queues() {
+        let mut t = Target::new(0x08, snapshot());
+        write(&mut t, &[0xE0]);
+        assert_eq!(t.selected(), Query::Battery);
+        assert_eq!(t.take_frame().map(|f| f.len()), Some(1));
+        assert_eq!(&read(&mut t, 7)[..7], &[1, 2, 3, 4, 5, Pec::new().update(0x11).update_all(&[1, 2, 3, 4, 5]).value(), 0]);
+        write(&mut t, &[0x20, 150]);
+        assert_eq!(t.selected(), Query::Battery, "actuator commands keep the selection");
+        write(&mut t, &[0x00]);
+        assert_eq!(t.selected(), Query::Battery, "read pointer keeps the selection");
+        write(&mut t, &[]);
+        assert_eq!(t.take_frame().unwrap().kept(), &[0x20, 150]);
+        assert_eq!(t.take_frame().unwrap().kept(), &[0x00]);
+        assert_eq!(t.take_frame(), None, "address-only probes are not queued");
+    }
+
+    #[test]
+    fn combined_transaction_pec_covers_the_write() {
+        let mut t = Target::new(0x08, snapshot());
+        t.start(Direction::Write);
+        t.write(0xE1);
+        t.start(Direction::Read);
+        let got: [u8; 5] = core::array::from_fn(|_| t.read_byte());
+        t.stop();
+        let pec = Pec::new().update_all(&[0x10, 0xE1, 0x11, 6, 7, 8, 9]).value();
+        assert_eq!(got, [6, 7, 8, 9, pec]);
+    }
+
+    #[test]
+    fn status_read_clears_the_latched_bit_and_notes_it() {
+        let mut t = Target::new(0x08, snapshot());
+        assert_eq!(read(&mut t, 1)[0], 0x41);
+        assert_eq!(read(&mut t, 1)[0], 0x01);
+        assert_eq!(t.take_notes().status_read, Some(1));
+        assert_eq!(t.take_notes().status_read, None);
+    }
+
+    #[test]
+    fn sequence_counts_all_sensor_reads() {
+        let mut t = Target::new(0x08, snapshot());
+        write(&mut t, &[0xEF]);
+        let mut seqs = [0u8; 3];
+        for s in seqs.iter_mut() {
+            t.start(Direction::Read);
+            let bytes: [u8; 16] = core::array::from_fn(|_| t.read_byte());
+            t.stop();
+            *s = bytes[15];
+        }
+        assert_eq!(seqs, [0, 1, 2]);
+        assert_eq!(t.take_notes().all_sensors_reads, 3);
+    }
+
+    #[test]
+    fn queue_full_drops_and_counts() {
+        let mut t = Target::new(0x08, snapshot());
+        for _ in 0..QUEUE + 2 {
+            write(&mut t, &[0x30, 1]);
+        }
+        assert_eq!(t.take_notes().dropped, 2);
+        let mut n = 0;
+        while t.take_frame().is_some() {
+            n += 1;
+        }
+        assert_eq!(n, QUEUE);
+    }
+
+    #[test]
+    fn long_frames_are_counted_not_kept() {
+        let f = RawFrame::new(&[0x20; 40]);
+        assert_eq!(f.len(), 40);
+        assert_eq!(
+            f.decode(0x08),
+            Err(wire::DecodeError::WrongLength { code: 0x20, len: 40 })
+        );
+        assert_eq!(
+            RawFrame::new(&[0x99; 9]).decode(0x08),
+            Err(wire::DecodeError::UnknownCode(0x99))
+        );
+    }
+
+    #[test]
+    fn abandon_and_transaction_numbers() {
+        let mut t = Target::new(0x08, snapshot());
+        assert_eq!(t.open_transaction(), None);
+        t.start(Direction::Write);
+        t.write(0x20);
+        let id = t.open_transaction().unwrap();
+        t.abandon();
+        assert!(t.is_idle());
+        assert_eq!(t.take_frame(), None);
+        t.start(Direction::Write);
+        assert_eq!(t.open_transaction(), Some(id.wrapping_add(1)));
+    }
+}

@@ -1,0 +1,617 @@
+//! The wire format: command codes, frame decoding and encoding, response layouts, the status
+//! byte and the PEC. Nothing here holds state.
+//!
+//! # Guarantees
+//!
+//! No function in this module panics, on any input: decoding takes any `&[u8]` and returns a
+//! typed [`Command`] or a typed [`DecodeError`]; encoders write fixed-size arrays. The fuzz
+//! target `decode` (in `fuzz/`) checks this.
+
+pub mod pec;
+pub mod response;
+mod status;
+mod values;
+
+pub use pec::Pec;
+pub use status::Status;
+pub use values::{Axis, CentiPercent, Light, LightMode, Percent, WireScale};
+
+use core::fmt;
+
+/// The longest write frame the protocol defines, PEC included.
+pub const MAX_FRAME: usize = 4;
+
+/// The longest response the protocol defines (0xEF), PEC excluded.
+pub const MAX_RESPONSE: usize = 16;
+
+macro_rules! codes {
+    ($(#[$m:meta])* pub enum $name:ident { $($(#[$vm:meta])* $variant:ident = $value:expr,)+ }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+        #[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
+        pub enum $name {
+            $($(#[$vm])* $variant,)+
+            /// A code this protocol does not define; the byte is kept.
+            Unknown(u8),
+        }
+
+        impl From<u8> for $name {
+            fn from(value: u8) -> Self {
+                match value {
+                    $($value => $name::$variant,)+
+                    other => $name::Unknown(other),
+                }
+            }
+        }
+
+        impl From<$name> for u8 {
+            fn from(value: $name) -> u8 {
+                match value {
+                    $($name::$variant => $value,)+
+                    $name::Unknown(other) => other,
+                }
+            }
+        }
+    };
+}
+
+codes! {
+    /// Byte 0 of every write (spec §3, PROTOCOL.md §1).
+    pub enum Code {
+        /// 0x00: the read-pointer no-op Linux sends before a block read (PROTOCOL.md §1).
+        ReadPointer = 0x00,
+        /// 0x10 Turret Rotate.
+        TurretRotate = 0x10,
+        /// 0x11 Turret Elevate.
+        TurretElevate = 0x11,
+        /// 0x20 Tracks Move.
+        TracksMove = 0x20,
+        /// 0x21 Tracks Turn.
+        TracksTurn = 0x21,
+        /// 0x30 Laser Toggle.
+        Laser = 0x30,
+        /// 0x31 IR Toggle.
+        Ir = 0x31,
+        /// 0x32 Cannon Fire.
+        CannonFire = 0x32,
+        /// 0x40 Front Lights.
+        FrontLights = 0x40,
+        /// 0x41 Rear Lights.
+        RearLights = 0x41,
+        /// 0xE0 Get Battery.
+        GetBattery = 0xE0,
+        /// 0xE1 Get Position.
+        GetPosition = 0xE1,
+        /// 0xE2 Get Cannon Status.
+        GetCannonStatus = 0xE2,
+        /// 0xE3 Get GPS.
+        GetGps = 0xE3,
+        /// 0xEF Get All Sensors.
+        GetAllSensors = 0xEF,
+        /// 0xF0 Get Status.
+        GetStatus = 0xF0,
+        /// 0xFF Emergency Stop.
+        EmergencyStop = 0xFF,
+    }
+}
+
+/// A query: a code whose write selects what the next read returns (spec §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
+pub enum Query {
+    /// 0xE0, 5 bytes.
+    Battery,
+    /// 0xE1, 4 bytes.
+    Position,
+    /// 0xE2, 1 byte.
+    CannonStatus,
+    /// 0xE3, 8 bytes.
+    Gps,
+    /// 0xEF, 16 bytes.
+    AllSensors,
+    /// 0xF0, 1 byte; selected after reset (PROTOCOL.md §1).
+    #[default]
+    Status,
+}
+
+impl Query {
+    /// Every query, in code order.
+    pub const ALL: [Query; 6] = [
+        Query::Battery,
+        Query::Position,
+        Query::CannonStatus,
+        Query::Gps,
+        Query::AllSensors,
+        Query::Status,
+    ];
+
+    /// The query a code selects, if it is one.
+    pub const fn from_code(code: u8) -> Option<Query> {
+        match code {
+            0xE0 => Some(Query::Battery),
+            0xE1 => Some(Query::Position),
+            0xE2 => Some(Query::CannonStatus),
+            0xE3 => Some(Query::Gps),
+            0xEF => Some(Query::AllSensors),
+            0xF0 => Some(Query::Status),
+            _ => None,
+        }
+    }
+
+    /// Its command code.
+    pub const fn code(self) -> u8 {
+        match self {
+            Query::Battery => 0xE0,
+            Query::Position => 0xE1,
+            Query::CannonStatus => 0xE2,
+            Query::Gps => 0xE3,
+            Query::AllSensors => 0xEF,
+            Query::Status => 0xF0,
+        }
+    }
+
+    /// Length of its response in bytes, PEC excluded (spec §4).
+    pub const fn response_len(self) -> usize {
+        match self {
+            Query::Battery => response::Battery::LEN,
+            Query::Position => response::Position::LEN,
+            Query::CannonStatus => 1,
+            Query::Gps => response::Gps::LEN,
+            Query::AllSensors => response::AllSensors::LEN,
+            Query::Status => 1,
+        }
+    }
+}
+
+/// A decoded, checked write. It cannot hold data out of the protocol's range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
+pub enum Command {
+    /// `[]`: an address-only probe, as `i2cdetect` sends. No effect.
+    Probe,
+    /// `[0x00]`: the read-pointer no-op. Keeps the current selection.
+    ReadPointer,
+    /// A query code: selects the response of the next read.
+    Select(Query),
+    /// 0x20, 0x21, 0x10, 0x11: the target speed of one axis.
+    Speed(Axis, Percent),
+    /// 0x30: laser on or off.
+    Laser(bool),
+    /// 0x31: IR emitter on or off.
+    Ir(bool),
+    /// 0x32: fire a pulse of this many milliseconds; 0 is a no-op.
+    Fire {
+        /// Pulse length in ms.
+        pulse_ms: u8,
+    },
+    /// 0x40, 0x41: a light's mode.
+    Light(Light, LightMode),
+    /// `0xFF 0x00`: set the E-stop latch.
+    EmergencyStop,
+    /// `0xFF 0x01`: clear the E-stop latch (unless a voltage fault holds it).
+    Resume,
+}
+
+impl Command {
+    /// True for commands that drive an actuator (those ignored in E-stop, PROTOCOL.md §3).
+    pub const fn is_actuator(&self) -> bool {
+        matches!(
+            self,
+            Command::Speed(..)
+                | Command::Laser(_)
+                | Command::Ir(_)
+                | Command::Fire { .. }
+                | Command::Light(..)
+        )
+    }
+
+    /// The bytes of this command's write, without PEC.
+    pub fn encode(&self) -> Encoded {
+        let (code, data): (u8, Option<u8>) = match *self {
+            Command::Probe => return Encoded::default(),
+            Command::ReadPointer => (0x00, None),
+            Command::Select(q) => (q.code(), None),
+            Command::Speed(axis, pct) => {
+                let code = match axis {
+                    Axis::Move => Code::TracksMove,
+                    Axis::Turn => Code::TracksTurn,
+                    Axis::Rotate => Code::TurretRotate,
+                    Axis::Elevate => Code::TurretElevate,
+                };
+                (code.into(), Some(pct.to_wire().raw()))
+            }
+            Command::Laser(on) => (Code::Laser.into(), Some(on as u8)),
+            Command::Ir(on) => (Code::Ir.into(), Some(on as u8)),
+            Command::Fire { pulse_ms } => (Code::CannonFire.into(), Some(pulse_ms)),
+            Command::Light(light, mode) => {
+                let code = match light {
+                    Light::Front => Code::FrontLights,
+                    Light::Rear => Code::RearLights,
+                };
+                (code.into(), Some(mode.raw()))
+            }
+            Command::EmergencyStop => (Code::EmergencyStop.into(), Some(0)),
+            Command::Resume => (Code::EmergencyStop.into(), Some(1)),
+        };
+        let mut out = Encoded::default();
+        out.push(code);
+        if let Some(d) = data {
+            out.push(d);
+        }
+        out
+    }
+}
+
+/// The bytes of one encoded write, at most [`MAX_FRAME`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Encoded {
+    buf: [u8; MAX_FRAME],
+    len: u8,
+}
+
+impl Encoded {
+    fn push(&mut self, b: u8) {
+        if let Some(slot) = self.buf.get_mut(self.len as usize) {
+            *slot = b;
+            self.len += 1;
+        }
+    }
+
+    /// Appends the PEC of this write to `address` (PROTOCOL.md §5).
+    pub fn with_pec(mut self, address: u8) -> Encoded {
+        let p = pec::of_write(address, self.as_bytes());
+        self.push(p);
+        self
+    }
+
+    /// The bytes.
+    pub fn as_bytes(&self) -> &[u8] {
+        &self.buf[..self.len as usize]
+    }
+}
+
+/// A decoded frame: the command and whether a valid PEC byte came with it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Frame {
+    /// The command.
+    pub command: Command,
+    /// True when the frame carried a PEC byte that matched.
+    pub pec: bool,
+}
+
+/// Why a write was rejected (PROTOCOL.md §1, §2, §5). Each maps to an [`ErrorCode`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum DecodeError {
+    /// Byte 0 is no code of this protocol.
+    UnknownCode(u8),
+    /// The frame's length is wrong for its code.
+    WrongLength {
+        /// The code.
+        code: u8,
+        /// The frame's length in bytes.
+        len: usize,
+    },
+    /// The data byte is outside the code's range.
+    OutOfRange {
+        /// The code.
+        code: u8,
+        /// The rejected data byte.
+        data: u8,
+    },
+    /// The PEC byte did not match.
+    PecMismatch {
+        /// The PEC computed over the frame.
+        expected: u8,
+        /// The PEC byte received.
+        received: u8,
+    },
+}
+
+impl DecodeError {
+    /// The error code reported in byte 14 of 0xEF (PROTOCOL.md §4).
+    pub const fn code(&self) -> ErrorCode {
+        match self {
+            DecodeError::UnknownCode(_) => ErrorCode::UnknownCode,
+            DecodeError::WrongLength { .. } => ErrorCode::WrongLength,
+            DecodeError::OutOfRange { .. } => ErrorCode::OutOfRange,
+            DecodeError::PecMismatch { .. } => ErrorCode::PecMismatch,
+        }
+    }
+}
+
+impl fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DecodeError::UnknownCode(c) => write!(f, "unknown command code {c:#04x}"),
+            DecodeError::WrongLength { code, len } => {
+                write!(f, "wrong frame length {len} for code {code:#04x}")
+            }
+            DecodeError::OutOfRange { code, data } => {
+                write!(f, "data {data} out of range for code {code:#04x}")
+            }
+            DecodeError::PecMismatch { expected, received } => {
+                write!(f, "PEC mismatch: expected {expected:#04x}, received {received:#04x}")
+            }
+        }
+    }
+}
+
+impl core::error::Error for DecodeError {}
+
+/// The error codes of PROTOCOL.md §4 (0xEF byte 14).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[repr(u8)]
+pub enum ErrorCode {
+    /// 0: none since reset.
+    #[default]
+    None = 0,
+    /// 1: unknown command code.
+    UnknownCode = 1,
+    /// 2: wrong frame length.
+    WrongLength = 2,
+    /// 3: data out of range.
+    OutOfRange = 3,
+    /// 4: PEC mismatch.
+    PecMismatch = 4,
+    /// 5: voltage fault.
+    VoltageFault = 5,
+    /// 6: I2C timeout.
+    I2cTimeout = 6,
+    /// 7: watchdog reset.
+    WatchdogReset = 7,
+}
+
+impl ErrorCode {
+    /// The code for a byte, `None` for values PROTOCOL.md does not define.
+    pub const fn from_raw(raw: u8) -> Option<ErrorCode> {
+        Some(match raw {
+            0 => ErrorCode::None,
+            1 => ErrorCode::UnknownCode,
+            2 => ErrorCode::WrongLength,
+            3 => ErrorCode::OutOfRange,
+            4 => ErrorCode::PecMismatch,
+            5 => ErrorCode::VoltageFault,
+            6 => ErrorCode::I2cTimeout,
+            7 => ErrorCode::WatchdogReset,
+            _ => return None,
+        })
+    }
+}
+
+/// Checks the optional PEC byte of a frame whose payload is `bytes[..payload]`.
+fn check_pec(address: u8, bytes: &[u8], payload: usize) -> Result<bool, DecodeError> {
+    match bytes.get(payload) {
+        None => Ok(false),
+        Some(&received) => {
+            let expected = pec::of_write(address, bytes.get(..payload).unwrap_or(&[]));
+            if cfg!(fuzzing) || expected == received {
+                Ok(true)
+            } else {
+                Err(DecodeError::PecMismatch { expected, received })
+            }
+        }
+    }
+}
+
+/// Decodes one write received at `address` (PROTOCOL.md §1–2, §5).
+///
+/// ```
+/// use hull_controller::wire::{decode, Axis, Command, Percent};
+/// let frame = decode(0x08, &[0x20, 150]).unwrap();
+/// assert_eq!(frame.command, Command::Speed(Axis::Move, Percent::new(50).unwrap()));
+/// assert!(decode(0x08, &[0x20, 201]).is_err());
+/// ```
+pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
+    let Some((&code, rest)) = bytes.split_first() else {
+        return Ok(Frame {
+            command: Command::Probe,
+            pec: false,
+        });
+    };
+    let len = bytes.len();
+    let wrong_length = DecodeError::WrongLength { code, len };
+    let kind = Code::from(code);
+    if let Code::Unknown(c) = kind {
+        return Err(DecodeError::UnknownCode(c));
+    }
+    if kind == Code::ReadPointer {
+        return if len == 1 {
+            Ok(Frame {
+                command: Command::ReadPointer,
+                pec: false,
+            })
+        } else {
+            Err(wrong_length)
+        };
+    }
+    if let Some(query) = Query::from_code(code) {
+        // [q], [q, x] (x ignored, or a PEC: indistinguishable), [q, x, pec].
+        let pec = match len {
+            1 | 2 => false,
+            3 => check_pec(address, bytes, 2)?,
+            _ => return Err(wrong_length),
+        };
+        return Ok(Frame {
+            command: Command::Select(query),
+            pec,
+        });
+    }
+    // Every other known code takes exactly one data byte, plus an optional PEC.
+    let pec = match len {
+        2 => false,
+        3 => check_pec(address, bytes, 2)?,
+        _ => return Err(wrong_length),
+    };
+    let data = rest.first().copied().unwrap_or(0);
+    let out_of_range = DecodeError::OutOfRange { code, data };
+    let speed = |axis| {
+        WireScale::new(data)
+            .map(|w| Command::Speed(axis, w.to_percent()))
+            .ok_or(out_of_range)
+    };
+    let switch = |f: fn(bool) -> Command| match data {
+        0 => Ok(f(false)),
+        1 => Ok(f(true)),
+        _ => Err(out_of_range),
+    };
+    let light = |l| {
+        LightMode::from_raw(data)
+            .map(|m| Command::Light(l, m))
+            .ok_or(out_of_range)
+    };
+    let command = match kind {
+        Code::TracksMove => speed(Axis::Move)?,
+        Code::TracksTurn => speed(Axis::Turn)?,
+        Code::TurretRotate => speed(Axis::Rotate)?,
+        Code::TurretElevate => speed(Axis::Elevate)?,
+        Code::Laser => switch(Command::Laser)?,
+        Code::Ir => switch(Command::Ir)?,
+        Code::CannonFire => Command::Fire { pulse_ms: data },
+        Code::FrontLights => light(Light::Front)?,
+        Code::RearLights => light(Light::Rear)?,
+        Code::EmergencyStop => match data {
+            0 => Command::EmergencyStop,
+            1 => Command::Resume,
+            _ => return Err(out_of_range),
+        },
+        // Queries, the read pointer and unknown codes returned above.
+        _ => return Err(DecodeError::UnknownCode(code)),
+    };
+    Ok(Frame { command, pec })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const A: u8 = 0x08;
+
+    #[track_caller]
+    fn ok(bytes: &[u8], command: Command) {
+        assert_eq!(decode(A, bytes).map(|f| f.command), Ok(command), "{bytes:02x?}");
+    }
+
+    #[track_caller]
+    fn err(bytes: &[u8], e: DecodeError) {
+        assert_eq!(decode(A, bytes), Err(e), "{bytes:02x?}");
+    }
+
+    fn pct(v: i8) -> Percent {
+        Percent::new(v).unwrap()
+    }
+
+    #[test]
+    fn spec_examples() {
+        ok(&[0x20, 150], Command::Speed(Axis::Move, pct(50)));
+        ok(&[0x21, 100], Command::Speed(Axis::Turn, pct(0)));
+        ok(&[0x40, 1], Command::Light(Light::Front, LightMode::On));
+        ok(&[0x32, 128], Command::Fire { pulse_ms: 128 });
+        ok(&[0xE0], Command::Select(Query::Battery));
+        ok(&[0xFF, 0], Command::EmergencyStop);
+        ok(&[0xFF, 1], Command::Resume);
+    }
+
+    #[test]
+    fn every_code() {
+        ok(&[0x10, 0], Command::Speed(Axis::Rotate, pct(-100)));
+        ok(&[0x11, 200], Command::Speed(Axis::Elevate, pct(100)));
+        ok(&[0x30, 1], Command::Laser(true));
+        ok(&[0x31, 0], Command::Ir(false));
+        ok(&[0x41, 2], Command::Light(Light::Rear, LightMode::Blink));
+        ok(&[0x32, 0], Command::Fire { pulse_ms: 0 });
+        ok(&[0x32, 255], Command::Fire { pulse_ms: 255 });
+        for q in Query::ALL {
+            ok(&[q.code()], Command::Select(q));
+            ok(&[q.code(), 0x5A], Command::Select(q));
+        }
+    }
+
+    #[test]
+    fn probe_and_read_pointer() {
+        ok(&[], Command::Probe);
+        ok(&[0x00], Command::ReadPointer);
+        err(&[0x00, 0x00], DecodeError::WrongLength { code: 0, len: 2 });
+    }
+
+    #[test]
+    fn out_of_range_is_rejected_not_clamped() {
+        err(&[0x20, 201], DecodeError::OutOfRange { code: 0x20, data: 201 });
+        err(&[0x11, 255], DecodeError::OutOfRange { code: 0x11, data: 255 });
+        err(&[0x30, 2], DecodeError::OutOfRange { code: 0x30, data: 2 });
+        err(&[0x41, 3], DecodeError::OutOfRange { code: 0x41, data: 3 });
+        err(&[0xFF, 2], DecodeError::OutOfRange { code: 0xFF, data: 2 });
+    }
+
+    #[test]
+    fn wrong_lengths() {
+        err(&[0x20], DecodeError::WrongLength { code: 0x20, len: 1 });
+        err(&[0x20, 1, 2, 3], DecodeError::WrongLength { code: 0x20, len: 4 });
+        err(&[0xFF], DecodeError::WrongLength { code: 0xFF, len: 1 });
+        err(&[0xE0, 1, 2, 3], DecodeError::WrongLength { code: 0xE0, len: 4 });
+    }
+
+    #[test]
+    fn unknown_codes() {
+        err(&[0x12, 0], DecodeError::UnknownCode(0x12));
+        err(&[0x99], DecodeError::UnknownCode(0x99));
+    }
+
+    #[test]
+    #[cfg(not(fuzzing))]
+    fn pec_frames() {
+        let p = pec::of_write(A, &[0x20, 150]);
+        assert_eq!(
+            decode(A, &[0x20, 150, p]),
+            Ok(Frame {
+                command: Command::Speed(Axis::Move, pct(50)),
+                pec: true
+            })
+        );
+        err(
+            &[0x20, 150, p ^ 1],
+            DecodeError::PecMismatch {
+                expected: p,
+                received: p ^ 1,
+            },
+        );
+        let q = pec::of_write(A, &[0xE0, 0]);
+        assert_eq!(decode(A, &[0xE0, 0, q]).map(|f| f.pec), Ok(true));
+    }
+
+    #[test]
+    fn encode_round_trips() {
+        let cmds = [
+            Command::ReadPointer,
+            Command::Select(Query::Gps),
+            Command::Speed(Axis::Turn, pct(-37)),
+            Command::Laser(true),
+            Command::Fire { pulse_ms: 9 },
+            Command::Light(Light::Rear, LightMode::Blink),
+            Command::EmergencyStop,
+            Command::Resume,
+            Command::Probe,
+        ];
+        for c in cmds {
+            assert_eq!(decode(A, c.encode().as_bytes()).unwrap().command, c);
+            let with = c.encode().with_pec(A);
+            if c != Command::Probe && c != Command::ReadPointer {
+                let f = decode(A, with.as_bytes()).unwrap();
+                assert_eq!(f.command, c);
+            }
+        }
+    }
+
+    #[test]
+    fn codes_keep_unknown_values() {
+        for b in 0..=255u8 {
+            assert_eq!(u8::from(Code::from(b)), b);
+        }
+        assert_eq!(Code::from(0x77), Code::Unknown(0x77));
+    }
+}

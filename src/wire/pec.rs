@@ -1,0 +1,91 @@
+//! SMBus Packet Error Code (PROTOCOL.md §5): CRC-8, polynomial 0x07, initial value 0,
+//! no reflection, no final XOR (`CRC-8/SMBUS`, check value 0xF4).
+//!
+//! Computed bit by bit: a 256-byte table would be copied into the ATmega328P's 2 KB of SRAM.
+
+/// The CRC-8/SMBUS polynomial, x⁸ + x² + x + 1.
+pub const POLY: u8 = 0x07;
+
+/// A running PEC over the bytes of one transaction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Pec(u8);
+
+impl Pec {
+    /// A PEC over no bytes yet.
+    pub const fn new() -> Pec {
+        Pec(0)
+    }
+
+    /// Feeds one byte.
+    pub const fn update(self, byte: u8) -> Pec {
+        let mut crc = self.0 ^ byte;
+        let mut i = 0;
+        while i < 8 {
+            crc = if crc & 0x80 != 0 {
+                (crc << 1) ^ POLY
+            } else {
+                crc << 1
+            };
+            i += 1;
+        }
+        Pec(crc)
+    }
+
+    /// Feeds every byte of `bytes`.
+    pub const fn update_all(self, bytes: &[u8]) -> Pec {
+        let mut pec = self;
+        let mut i = 0;
+        while i < bytes.len() {
+            pec = pec.update(bytes[i]);
+            i += 1;
+        }
+        pec
+    }
+
+    /// The PEC byte.
+    pub const fn value(self) -> u8 {
+        self.0
+    }
+}
+
+/// The address byte of a write to `address` (`address << 1`).
+pub const fn write_address(address: u8) -> u8 {
+    address << 1
+}
+
+/// The address byte of a read from `address` (`address << 1 | 1`).
+pub const fn read_address(address: u8) -> u8 {
+    (address << 1) | 1
+}
+
+/// PEC of a write `[bytes…]` to `address`: CRC(addr<<1, bytes…).
+pub const fn of_write(address: u8, bytes: &[u8]) -> u8 {
+    Pec::new()
+        .update(write_address(address))
+        .update_all(bytes)
+        .value()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn check_value() {
+        assert_eq!(Pec::new().update_all(b"123456789").value(), 0xF4);
+    }
+
+    #[test]
+    fn empty_is_zero() {
+        assert_eq!(Pec::new().value(), 0);
+    }
+
+    #[test]
+    fn write_covers_the_address() {
+        // CRC(0x10, 0x20, 0x96) computed by hand from the polynomial.
+        let by_hand = Pec::new().update(0x10).update(0x20).update(0x96).value();
+        assert_eq!(of_write(0x08, &[0x20, 0x96]), by_hand);
+        assert_ne!(of_write(0x08, &[0x20, 0x96]), of_write(0x09, &[0x20, 0x96]));
+    }
+}
