@@ -155,13 +155,55 @@ mod tests {
     #[test]
     fn rejects_out_of_range() {
         let bad = [
-            (Config { address: 0x80, ..Config::DEFAULT }, ConfigError::Address),
-            (Config { motor_interval_ms: 0, ..Config::DEFAULT }, ConfigError::ZeroInterval),
-            (Config { ramp_step: 0, ..Config::DEFAULT }, ConfigError::RampStep),
-            (Config { ramp_step: 101, ..Config::DEFAULT }, ConfigError::RampStep),
-            (Config { turret_threshold: 101, ..Config::DEFAULT }, ConfigError::Threshold),
-            (Config { battery_window: 17, ..Config::DEFAULT }, ConfigError::BatteryWindow),
-            (Config { nominal_cv: 0, ..Config::DEFAULT }, ConfigError::Voltage),
+            (
+                Config {
+                    address: 0x80,
+                    ..Config::DEFAULT
+                },
+                ConfigError::Address,
+            ),
+            (
+                Config {
+                    motor_interval_ms: 0,
+                    ..Config::DEFAULT
+                },
+                ConfigError::ZeroInterval,
+            ),
+            (
+                Config {
+                    ramp_step: 0,
+                    ..Config::DEFAULT
+                },
+                ConfigError::RampStep,
+            ),
+            (
+                Config {
+                    ramp_step: 101,
+                    ..Config::DEFAULT
+                },
+                ConfigError::RampStep,
+            ),
+            (
+                Config {
+                    turret_threshold: 101,
+                    ..Config::DEFAULT
+                },
+                ConfigError::Threshold,
+            ),
+            (
+                Config {
+                    battery_window: 17,
+                    ..Config::DEFAULT
+                },
+                ConfigError::BatteryWindow,
+            ),
+            (
+                Config {
+                    nominal_cv: 0,
+                    ..Config::DEFAULT
+                },
+                ConfigError::Voltage,
+            ),
         ];
         for (c, e) in bad {
             assert_eq!(c.check(), Err(e));

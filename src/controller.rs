@@ -15,7 +15,9 @@
 
 use crate::config::{Config, ConfigError};
 use crate::hw::{Hardware, Motor, Output, ResetCause};
-use crate::machines::{BatteryEvent, BatteryMonitor, Blinker, BusWatch, Cannon, Motion, Supervisor};
+use crate::machines::{
+    BatteryEvent, BatteryMonitor, Blinker, BusWatch, Cannon, Motion, Supervisor,
+};
 use crate::scale::{Compensation, Duty};
 use crate::target::{BusEvent, RawFrame, ReadNotes, Responses, Target};
 use crate::time::{Duration, Instant, Ticker};
@@ -516,7 +518,10 @@ impl<H: Hardware> Hull<H> {
 
     /// Periodic work at `now`, with the I2C-timeout watch.
     pub fn tick(&mut self, now: Instant) {
-        if self.controller.watch_bus(now, self.target.open_transaction()) {
+        if self
+            .controller
+            .watch_bus(now, self.target.open_transaction())
+        {
             self.target.abandon();
         }
         self.controller.tick(now, &mut self.hw);

@@ -35,11 +35,16 @@
 //! ## Features
 //!
 //! - `defmt`: `defmt::Format` on the public types.
-//! - `arbitrary`: `arbitrary::Arbitrary` on commands, values and bus events, for fuzzing.
+//! - `arbitrary`: `arbitrary::Arbitrary` on commands, values and bus events, for fuzzing
+//!   (links `std`, as `arbitrary` needs it).
 
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+
+// `arbitrary` (a fuzzing aid, host only) needs std; the library itself never uses it.
+#[cfg(feature = "arbitrary")]
+extern crate std;
 
 pub mod config;
 pub mod controller;

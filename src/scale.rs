@@ -221,7 +221,16 @@ mod tests {
 
     #[test]
     fn div_round_matches_the_compiler() {
-        for (n, d) in [(0u32, 1u16), (7, 2), (5, 2), (307_200, 1201), (u32::MAX - 1, 1), (u32::MAX, 3), (1, 3), (u32::MAX, u16::MAX)] {
+        for (n, d) in [
+            (0u32, 1u16),
+            (7, 2),
+            (5, 2),
+            (307_200, 1201),
+            (u32::MAX - 1, 1),
+            (u32::MAX, 3),
+            (1, 3),
+            (u32::MAX, u16::MAX),
+        ] {
             let want = ((n as u64 + d as u64 / 2) / d as u64) as u32;
             assert_eq!(div_round(n, d), want, "{n}/{d}");
         }

@@ -98,7 +98,10 @@ impl RawFrame {
             let code = self.bytes[0];
             return Err(match wire::Code::from(code) {
                 wire::Code::Unknown(c) => wire::DecodeError::UnknownCode(c),
-                _ => wire::DecodeError::WrongLength { code, len: self.len() },
+                _ => wire::DecodeError::WrongLength {
+                    code,
+                    len: self.len(),
+                },
             });
         }
         wire::decode(address, self.kept())
@@ -491,11 +494,30 @@ mod tests {
         write(&mut t, &[0xE0]);
         assert_eq!(t.selected(), Query::Battery);
         assert_eq!(t.take_frame().map(|f| f.len()), Some(1));
-        assert_eq!(&read(&mut t, 7)[..7], &[1, 2, 3, 4, 5, Pec::new().update(0x11).update_all(&[1, 2, 3, 4, 5]).value(), 0]);
+        assert_eq!(
+            &read(&mut t, 7)[..7],
+            &[
+                1,
+                2,
+                3,
+                4,
+                5,
+                Pec::new().update(0x11).update_all(&[1, 2, 3, 4, 5]).value(),
+                0
+            ]
+        );
         write(&mut t, &[0x20, 150]);
-        assert_eq!(t.selected(), Query::Battery, "actuator commands keep the selection");
+        assert_eq!(
+            t.selected(),
+            Query::Battery,
+            "actuator commands keep the selection"
+        );
         write(&mut t, &[0x00]);
-        assert_eq!(t.selected(), Query::Battery, "read pointer keeps the selection");
+        assert_eq!(
+            t.selected(),
+            Query::Battery,
+            "read pointer keeps the selection"
+        );
         write(&mut t, &[]);
         assert_eq!(t.take_frame().unwrap().kept(), &[0x20, 150]);
         assert_eq!(t.take_frame().unwrap().kept(), &[0x00]);
@@ -510,7 +532,9 @@ mod tests {
         t.start(Direction::Read);
         let got: [u8; 5] = core::array::from_fn(|_| t.read_byte());
         t.stop();
-        let pec = Pec::new().update_all(&[0x10, 0xE1, 0x11, 6, 7, 8, 9]).value();
+        let pec = Pec::new()
+            .update_all(&[0x10, 0xE1, 0x11, 6, 7, 8, 9])
+            .value();
         assert_eq!(got, [6, 7, 8, 9, pec]);
     }
 
@@ -558,7 +582,10 @@ mod tests {
         assert_eq!(f.len(), 40);
         assert_eq!(
             f.decode(0x08),
-            Err(wire::DecodeError::WrongLength { code: 0x20, len: 40 })
+            Err(wire::DecodeError::WrongLength {
+                code: 0x20,
+                len: 40
+            })
         );
         assert_eq!(
             RawFrame::new(&[0x99; 9]).decode(0x08),

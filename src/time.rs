@@ -171,7 +171,10 @@ mod tests {
     #[test]
     fn earliest() {
         let now = t(u32::MAX);
-        assert_eq!(Instant::earliest(now, Some(t(3)), Some(t(u32::MAX - 0))), Some(t(u32::MAX)));
+        assert_eq!(
+            Instant::earliest(now, Some(t(3)), Some(t(u32::MAX))),
+            Some(t(u32::MAX))
+        );
         assert_eq!(Instant::earliest(now, None, Some(t(3))), Some(t(3)));
     }
 }

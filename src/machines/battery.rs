@@ -177,16 +177,26 @@ mod tests {
         b.poll(Instant::from_millis(0), &c, || Some(r1));
         assert_eq!(b.filtered_cv(), Some(v1));
         b.poll(Instant::from_millis(1), &c, || Some(r2));
-        assert_eq!(b.filtered_cv(), Some(((v1 as u32 + v2 as u32 + 1) / 2) as u16));
+        assert_eq!(
+            b.filtered_cv(),
+            Some((v1 as u32 + v2 as u32).div_ceil(2) as u16)
+        );
         for t in 2..12 {
             b.poll(Instant::from_millis(t), &c, || Some(r2));
         }
-        assert_eq!(b.filtered_cv(), Some(v2), "window of 10 has forgotten the first");
+        assert_eq!(
+            b.filtered_cv(),
+            Some(v2),
+            "window of 10 has forgotten the first"
+        );
     }
 
     #[test]
     fn fault_with_hysteresis() {
-        let c = Config { battery_window: 1, ..cfg() };
+        let c = Config {
+            battery_window: 1,
+            ..cfg()
+        };
         let mut b = BatteryMonitor::new(Duration::from_millis(1));
         let mut t = 0;
         let mut feed = |b: &mut BatteryMonitor, cv| {
@@ -210,6 +220,9 @@ mod tests {
         assert_eq!(b.poll_at(Instant::from_millis(1)), Instant::from_millis(1));
         b.poll(Instant::from_millis(1), &c, || Some(raw_for(1200)));
         assert!(b.filtered_cv().is_some());
-        assert_eq!(b.poll_at(Instant::from_millis(2)), Instant::from_millis(2000));
+        assert_eq!(
+            b.poll_at(Instant::from_millis(2)),
+            Instant::from_millis(2000)
+        );
     }
 }

@@ -17,7 +17,10 @@ pub struct Blinker {
 impl Blinker {
     /// Not running.
     pub const fn new() -> Blinker {
-        Blinker { next: None, on: false }
+        Blinker {
+            next: None,
+            on: false,
+        }
     }
 
     /// Starts the phase "on" at `now`, unless it is already running.
@@ -45,7 +48,11 @@ impl Blinker {
                 self.on = !self.on;
                 let after = next + half_period;
                 // After a stall of more than a half period, restart the phase from now.
-                self.next = Some(if now.reached(after) { now + half_period } else { after });
+                self.next = Some(if now.reached(after) {
+                    now + half_period
+                } else {
+                    after
+                });
             }
         }
     }
@@ -72,7 +79,15 @@ mod tests {
         let mut b = Blinker::new();
         let t0 = u32::MAX - 700; // crosses the wrap
         b.start(Instant::from_millis(t0), H);
-        for (dt, on) in [(0, true), (499, true), (500, false), (999, false), (1000, true), (1499, true), (1500, false)] {
+        for (dt, on) in [
+            (0, true),
+            (499, true),
+            (500, false),
+            (999, false),
+            (1000, true),
+            (1499, true),
+            (1500, false),
+        ] {
             b.poll(Instant::from_millis(t0.wrapping_add(dt)), H);
             assert_eq!(b.is_on(), on, "at +{dt}");
         }

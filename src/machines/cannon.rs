@@ -42,7 +42,9 @@ pub struct Cannon {
 impl Cannon {
     /// Ready.
     pub const fn new() -> Cannon {
-        Cannon { state: CannonState::Ready }
+        Cannon {
+            state: CannonState::Ready,
+        }
     }
 
     /// The state now (call [`Cannon::poll`] first).
@@ -77,7 +79,9 @@ impl Cannon {
     /// Cuts a pulse short at `now` (E-stop, failsafe); the cooldown starts now.
     pub fn cut(&mut self, now: Instant, cooldown: Duration) {
         if self.is_firing() {
-            self.state = CannonState::Cooldown { until: now + cooldown };
+            self.state = CannonState::Cooldown {
+                until: now + cooldown,
+            };
         }
     }
 
@@ -85,7 +89,9 @@ impl Cannon {
     pub fn poll(&mut self, now: Instant, cooldown: Duration) {
         if let CannonState::Firing { until } = self.state {
             if now.reached(until) {
-                self.state = CannonState::Cooldown { until: until + cooldown };
+                self.state = CannonState::Cooldown {
+                    until: until + cooldown,
+                };
             }
         }
         if let CannonState::Cooldown { until } = self.state {

@@ -12,7 +12,7 @@ mod cannon;
 mod motion;
 mod supervisor;
 
-pub use battery::{BatteryMonitor, BatteryEvent};
+pub use battery::{BatteryEvent, BatteryMonitor};
 pub use blink::Blinker;
 pub use bus_watch::BusWatch;
 pub use cannon::{Cannon, CannonState, FireError};

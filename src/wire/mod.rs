@@ -335,7 +335,10 @@ impl fmt::Display for DecodeError {
                 write!(f, "data {data} out of range for code {code:#04x}")
             }
             DecodeError::PecMismatch { expected, received } => {
-                write!(f, "PEC mismatch: expected {expected:#04x}, received {received:#04x}")
+                write!(
+                    f,
+                    "PEC mismatch: expected {expected:#04x}, received {received:#04x}"
+                )
             }
         }
     }
@@ -494,7 +497,11 @@ mod tests {
 
     #[track_caller]
     fn ok(bytes: &[u8], command: Command) {
-        assert_eq!(decode(A, bytes).map(|f| f.command), Ok(command), "{bytes:02x?}");
+        assert_eq!(
+            decode(A, bytes).map(|f| f.command),
+            Ok(command),
+            "{bytes:02x?}"
+        );
     }
 
     #[track_caller]
@@ -541,19 +548,55 @@ mod tests {
 
     #[test]
     fn out_of_range_is_rejected_not_clamped() {
-        err(&[0x20, 201], DecodeError::OutOfRange { code: 0x20, data: 201 });
-        err(&[0x11, 255], DecodeError::OutOfRange { code: 0x11, data: 255 });
-        err(&[0x30, 2], DecodeError::OutOfRange { code: 0x30, data: 2 });
-        err(&[0x41, 3], DecodeError::OutOfRange { code: 0x41, data: 3 });
-        err(&[0xFF, 2], DecodeError::OutOfRange { code: 0xFF, data: 2 });
+        err(
+            &[0x20, 201],
+            DecodeError::OutOfRange {
+                code: 0x20,
+                data: 201,
+            },
+        );
+        err(
+            &[0x11, 255],
+            DecodeError::OutOfRange {
+                code: 0x11,
+                data: 255,
+            },
+        );
+        err(
+            &[0x30, 2],
+            DecodeError::OutOfRange {
+                code: 0x30,
+                data: 2,
+            },
+        );
+        err(
+            &[0x41, 3],
+            DecodeError::OutOfRange {
+                code: 0x41,
+                data: 3,
+            },
+        );
+        err(
+            &[0xFF, 2],
+            DecodeError::OutOfRange {
+                code: 0xFF,
+                data: 2,
+            },
+        );
     }
 
     #[test]
     fn wrong_lengths() {
         err(&[0x20], DecodeError::WrongLength { code: 0x20, len: 1 });
-        err(&[0x20, 1, 2, 3], DecodeError::WrongLength { code: 0x20, len: 4 });
+        err(
+            &[0x20, 1, 2, 3],
+            DecodeError::WrongLength { code: 0x20, len: 4 },
+        );
         err(&[0xFF], DecodeError::WrongLength { code: 0xFF, len: 1 });
-        err(&[0xE0, 1, 2, 3], DecodeError::WrongLength { code: 0xE0, len: 4 });
+        err(
+            &[0xE0, 1, 2, 3],
+            DecodeError::WrongLength { code: 0xE0, len: 4 },
+        );
     }
 
     #[test]

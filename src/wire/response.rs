@@ -105,7 +105,13 @@ impl Battery {
     /// `[Vlow, Vhigh, Type, Relay, Status]`.
     pub fn encode(&self) -> [u8; Self::LEN] {
         let [lo, hi] = self.centivolts.to_le_bytes();
-        [lo, hi, self.kind.into(), self.relay as u8, self.status.into()]
+        [
+            lo,
+            hi,
+            self.kind.into(),
+            self.relay as u8,
+            self.status.into(),
+        ]
     }
 
     /// From the wire. A relay byte other than 0 reads as closed.

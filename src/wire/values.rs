@@ -112,7 +112,11 @@ impl CentiPercent {
     /// Rounded to the nearest whole percent (half away from zero).
     pub const fn to_percent(self) -> Percent {
         let v = self.0;
-        let r = if v >= 0 { (v + 50) / 100 } else { (v - 50) / 100 };
+        let r = if v >= 0 {
+            (v + 50) / 100
+        } else {
+            (v - 50) / 100
+        };
         Percent(r as i8)
     }
 }

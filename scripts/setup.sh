@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Installs everything this repository's builds and tests need, on a fresh Debian machine with
+# rustup (stable and nightly toolchains present). Idempotent; run as root (CI does).
+#
+#   bash scripts/setup.sh
+set -euo pipefail
+
+say() { printf '\n== setup: %s\n' "$*"; }
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+
+say "Debian packages (AVR linker and libc, simavr-ffi's build dependencies)"
+pkgs=(gcc-avr avr-libc binutils-avr libclang-dev libelf-dev zlib1g-dev libzstd-dev pkg-config)
+missing=()
+for p in "${pkgs[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
+if [ ${#missing[@]} -gt 0 ]; then
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}"
+fi
+
+say "Rust targets and components"
+rustup target add thumbv6m-none-eabi
+rustup component add rustfmt clippy
+rustup component add rust-src --toolchain nightly
+
+say "cargo-fuzz"
+if ! cargo fuzz --version >/dev/null 2>&1; then
+  cargo install cargo-fuzz --locked
+fi
+
+say "done"

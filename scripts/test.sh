@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# The project's whole test suite, as CI runs it (after scripts/setup.sh):
+#
+#   bash scripts/test.sh            # everything
+#   bash scripts/test.sh core       # just the library: fmt, clippy, tests, no_std builds
+#
+# Stages: core, fuzz, boards. FUZZ_SECONDS (default 30) bounds each fuzz target's run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+stages=("${@:-core fuzz boards}")
+stages=(${stages[*]})
+FUZZ_SECONDS=${FUZZ_SECONDS:-30}
+
+say() { printf '\n== test: %s\n' "$*"; }
+want() { local s; for s in "${stages[@]}"; do [ "$s" = "$1" ] && return 0; done; return 1; }
+
+if want core; then
+  say "rustfmt"
+  cargo fmt --all -- --check
+  say "clippy (all targets, all features, warnings are errors)"
+  cargo clippy --all-targets --all-features -- -D warnings
+  cargo clippy --all-targets -- -D warnings
+  say "tests (unit, integration, property, doc)"
+  cargo test --all-features
+  say "docs build without warnings"
+  RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --all-features
+  say "no_std: thumbv6m-none-eabi"
+  cargo build --lib --target thumbv6m-none-eabi
+  cargo build --lib --target thumbv6m-none-eabi --features defmt
+  say "no_std: avr-none (atmega328p, nightly, build-std core)"
+  RUSTFLAGS="-C target-cpu=atmega328p" cargo +nightly build --lib --release \
+    --target avr-none -Zbuild-std=core --target-dir target/avr-core
+  say "benches compile"
+  cargo bench --no-run
+fi
+
+if want fuzz; then
+  for t in decode controller; do
+    say "fuzz $t for ${FUZZ_SECONDS}s"
+    (cd fuzz && cargo +nightly fuzz run "$t" -- -max_total_time="$FUZZ_SECONDS" -rss_limit_mb=2048)
+  done
+fi
+
+if want boards; then
+  if [ -d examples/rp2040 ]; then
+    say "RP2040 firmware (stable, thumbv6m-none-eabi)"
+    (cd examples/rp2040 && cargo fmt -- --check && cargo build --release)
+  fi
+fi
+
+say "all stages passed: ${stages[*]}"
