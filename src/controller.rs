@@ -254,8 +254,9 @@ impl Controller {
         }
     }
 
-    /// Runs the periodic work due at `now`, drives the outputs, and feeds the watchdog when the
-    /// supervisor allows it.
+    /// Runs the periodic work due at `now`, reads the position and GPS sources, drives the
+    /// outputs, and feeds the watchdog when the supervisor allows it. Call it every pass of the
+    /// main loop (at least every millisecond for millisecond-exact pulses and blinks).
     pub fn tick(&mut self, now: Instant, hw: &mut impl Hardware) {
         let lateness = self.motor_tick.lateness(now);
         if self.motor_tick.poll(now) {
@@ -268,9 +269,9 @@ impl Controller {
                 };
                 self.duty[m as usize] = self.motion.duty(m, threshold, comp);
             }
-            self.position = hw.position().unwrap_or_default();
-            self.gps = hw.gps().unwrap_or_default();
         }
+        self.position = hw.position().unwrap_or_default();
+        self.gps = hw.gps().unwrap_or_default();
         self.cannon.poll(now, self.cooldown());
         self.blinker.poll(now, self.blink_half());
         let config = self.config;
