@@ -58,3 +58,8 @@ pub mod wire;
 pub use config::Config;
 pub use controller::{Controller, Hull};
 pub use time::{Duration, Instant};
+
+/// The README's Rust examples, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
