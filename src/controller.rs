@@ -16,13 +16,36 @@
 use crate::config::{Config, ConfigError};
 use crate::hw::{Hardware, Motor, Output, ResetCause};
 use crate::machines::{
-    BatteryEvent, BatteryMonitor, Blinker, BusWatch, Cannon, Motion, Supervisor,
+    BatteryEvent, BatteryMonitor, Blinker, BusWatch, Cannon, LinkWatch, Motion, Supervisor,
 };
 use crate::scale::{Compensation, Duty};
-use crate::target::{BusEvent, RawFrame, ReadNotes, Responses, Target};
+use crate::target::{BusEvent, RawFrame, ReadNotes, Responses, Target, EXT_LEN};
 use crate::time::{Duration, Instant, Ticker};
-use crate::wire::response::{self, AllSensors, Gps, Position};
-use crate::wire::{Command, DecodeError, ErrorCode, Light, LightMode, Status};
+use crate::wire::response::{
+    self, AllSensors, Capabilities, CountersReport, Gps, GpsPrecise, Options, Position, Telemetry,
+    TelemetryFields, Version,
+};
+use crate::wire::{Command, DecodeError, ErrorCode, Light, LightMode, Query, Setting, Status};
+
+const fn parse_u8(s: &str) -> u8 {
+    let b = s.as_bytes();
+    let mut v: u8 = 0;
+    let mut i = 0;
+    while i < b.len() {
+        v = v.wrapping_mul(10).wrapping_add(b[i].wrapping_sub(b'0'));
+        i += 1;
+    }
+    v
+}
+
+/// What 0xF2 reports: this crate's version, protocol 1, every extension.
+pub const VERSION: Version = Version {
+    major: parse_u8(env!("CARGO_PKG_VERSION_MAJOR")),
+    minor: parse_u8(env!("CARGO_PKG_VERSION_MINOR")),
+    patch: parse_u8(env!("CARGO_PKG_VERSION_PATCH")),
+    protocol: 1,
+    capabilities: Capabilities::all(),
+};
 
 /// Counters of what the controller saw since reset (for diagnostics).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -40,6 +63,8 @@ pub struct Counters {
     pub bus_timeouts: u16,
     /// Frames the target dropped because its queue was full.
     pub dropped: u16,
+    /// Link-loss failsafe activations.
+    pub link_losses: u16,
 }
 
 /// What a frame did.
@@ -103,6 +128,16 @@ pub struct Controller {
     generation: u8,
     counters: Counters,
     reset_cause: ResetCause,
+    pec_required: bool,
+    arming_required: bool,
+    armed: bool,
+    link_timeout: crate::wire::LinkTimeout,
+    link: LinkWatch,
+    telemetry: TelemetryFields,
+    ext_selected: Option<Query>,
+    gps_precise: GpsPrecise,
+    started: Option<Instant>,
+    now: Instant,
 }
 
 impl Controller {
@@ -137,6 +172,16 @@ impl Controller {
             generation: 0,
             counters: Counters::default(),
             reset_cause,
+            pec_required: false,
+            arming_required: false,
+            armed: false,
+            link_timeout: crate::wire::LinkTimeout::OFF,
+            link: LinkWatch::new(),
+            telemetry: TelemetryFields::all(),
+            ext_selected: None,
+            gps_precise: GpsPrecise::default(),
+            started: None,
+            now: Instant::from_millis(0),
         })
     }
 
@@ -161,7 +206,17 @@ impl Controller {
 
     /// Decodes and obeys one received write, then drives the outputs (an E-stop acts at once).
     pub fn handle(&mut self, now: Instant, frame: &RawFrame, hw: &mut impl Hardware) -> Outcome {
-        let outcome = match frame.decode(self.config.address) {
+        let decoded = frame.decode(self.config.address).and_then(|f| {
+            if self.pec_required && !f.pec && f.command.needs_pec_when_required() {
+                Err(DecodeError::PecMissing {
+                    code: frame.kept().first().copied().unwrap_or(0),
+                })
+            } else {
+                Ok(f)
+            }
+        });
+        self.observe(now);
+        let outcome = match decoded {
             Err(e) => {
                 let i = e.code() as usize - 1;
                 if let Some(c) = self.counters.rejected.get_mut(i) {
@@ -172,6 +227,7 @@ impl Controller {
             }
             Ok(f) => {
                 self.counters.frames = self.counters.frames.wrapping_add(1);
+                self.link.frame(now);
                 self.obey(now, f.command)
             }
         };
@@ -185,11 +241,32 @@ impl Controller {
             return Outcome::Ignored(command);
         }
         match command {
-            Command::Probe | Command::ReadPointer | Command::Select(_) => {}
+            Command::Probe | Command::ReadPointer => {}
+            Command::Select(q) => {
+                if q.is_extension() {
+                    self.ext_selected = Some(q);
+                }
+            }
             Command::Speed(axis, value) => self.motion.set(axis, value),
+            Command::Speed16(axis, value) => self.motion.set(axis, value.to_percent()),
+            Command::Arm(on) => self.armed = on,
+            Command::SelectTelemetry(fields) => self.telemetry = fields,
+            Command::Set(Setting::PecRequired(on)) => self.pec_required = on,
+            Command::Set(Setting::ArmingRequired(on)) => {
+                self.arming_required = on;
+                self.armed = false;
+            }
+            Command::Set(Setting::LinkTimeout(t)) => {
+                self.link_timeout = t;
+                self.link.restart(now);
+            }
             Command::Laser(on) => self.laser = on,
             Command::Ir(on) => self.ir = on,
             Command::Fire { pulse_ms: 0 } => {}
+            Command::Fire { .. } if self.arming_required && !self.armed => {
+                self.counters.fire_ignored = self.counters.fire_ignored.saturating_add(1);
+                return Outcome::Ignored(command);
+            }
             Command::Fire { pulse_ms } => {
                 self.cannon.poll(now, self.cooldown());
                 if self.cannon.fire(now, pulse_ms).is_err() {
@@ -228,6 +305,31 @@ impl Controller {
         self.cannon.cut(now, self.cooldown());
         self.lights = [LightMode::Off; 2];
         self.blinker.stop();
+        self.armed = false;
+    }
+
+    /// The link-loss failsafe (PROTOCOL.md §7): motion targets to 0 (ramped), laser and IR
+    /// off, any pulse cut, weapons disarmed. Not an E-stop latch.
+    fn link_lost(&mut self, now: Instant) {
+        self.motion.zero_targets();
+        self.laser = false;
+        self.ir = false;
+        self.cannon.cut(now, self.cooldown());
+        self.armed = false;
+        self.counters.link_losses = self.counters.link_losses.saturating_add(1);
+    }
+
+    fn observe(&mut self, now: Instant) {
+        self.started.get_or_insert(now);
+        self.now = now;
+    }
+
+    /// Milliseconds since the controller's first tick or frame (wrapping).
+    pub fn uptime_ms(&self) -> u32 {
+        match self.started {
+            Some(s) => self.now.millis().wrapping_sub(s.millis()),
+            None => 0,
+        }
     }
 
     /// Takes note of what reads did: a status read clears the latched error unless an error
@@ -258,6 +360,11 @@ impl Controller {
     /// outputs, and feeds the watchdog when the supervisor allows it. Call it every pass of the
     /// main loop (at least every millisecond for millisecond-exact pulses and blinks).
     pub fn tick(&mut self, now: Instant, hw: &mut impl Hardware) {
+        self.observe(now);
+        let link_timeout = Duration::from_millis(self.link_timeout.millis() as u32);
+        if self.link.poll(now, link_timeout) {
+            self.link_lost(now);
+        }
         let lateness = self.motor_tick.lateness(now);
         if self.motor_tick.poll(now) {
             self.motion.tick(self.config.ramp_step);
@@ -272,6 +379,9 @@ impl Controller {
         }
         self.position = hw.position().unwrap_or_default();
         self.gps = hw.gps().unwrap_or_default();
+        if self.ext_selected == Some(Query::GpsPrecise) {
+            self.gps_precise = hw.gps_precise().unwrap_or_default();
+        }
         self.cannon.poll(now, self.cooldown());
         self.blinker.poll(now, self.blink_half());
         let config = self.config;
@@ -302,6 +412,8 @@ impl Controller {
         let next = Instant::earliest(now, Some(next), self.cannon.poll_at());
         let next = Instant::earliest(now, next, self.blinker.poll_at());
         let next = Instant::earliest(now, next, Some(self.battery.poll_at(now)));
+        let link_timeout = Duration::from_millis(self.link_timeout.millis() as u32);
+        let next = Instant::earliest(now, next, self.link.poll_at(link_timeout));
         let timeout = Duration::from_millis(self.config.i2c_timeout_ms as u32);
         Instant::earliest(now, next, self.bus_watch.poll_at(timeout)).unwrap_or(now)
     }
@@ -314,7 +426,15 @@ impl Controller {
 
     /// The cannon would fire now.
     pub fn cannon_ready(&self) -> bool {
-        self.cannon.is_ready() && !self.estop
+        self.cannon.is_ready()
+            && !self.estop
+            && !self.link.lost()
+            && (self.armed || !self.arming_required)
+    }
+
+    /// The laser is lit: switched on and, when arming is required, armed.
+    fn laser_lit(&self) -> bool {
+        self.laser && (self.armed || !self.arming_required)
     }
 
     /// True while the E-stop latch is set.
@@ -326,7 +446,7 @@ impl Controller {
     fn status_active(&self) -> Status {
         let mut s = Status::empty();
         s.set(Status::CANNON_READY, self.cannon_ready());
-        s.set(Status::LASER_ON, self.laser);
+        s.set(Status::LASER_ON, self.laser_lit());
         s.set(Status::IR_ON, self.ir);
         s.set(Status::FRONT_LIGHT_ON, self.lights[0] != LightMode::Off);
         s.set(Status::REAR_LIGHT_ON, self.lights[1] != LightMode::Off);
@@ -375,6 +495,11 @@ impl Controller {
             last_error: self.last_error as u8,
             sequence: 0,
         };
+        let mut ext = [0u8; EXT_LEN];
+        let ext_len = match self.ext_selected {
+            Some(q) => self.render_extension(q, &all, &mut ext),
+            None => 0,
+        };
         Responses {
             generation: self.generation,
             status,
@@ -384,6 +509,80 @@ impl Controller {
             cannon: self.cannon_ready() as u8,
             gps: self.gps.encode(),
             all_sensors: all.encode(),
+            ext,
+            ext_len: ext_len as u8,
+        }
+    }
+
+    fn render_extension(&self, q: Query, all: &AllSensors, out: &mut [u8; EXT_LEN]) -> usize {
+        let mut put = |bytes: &[u8]| {
+            let n = bytes.len().min(EXT_LEN);
+            out[..n].copy_from_slice(&bytes[..n]);
+            n
+        };
+        match q {
+            Query::GpsPrecise => put(&self.gps_precise.encode()),
+            Query::Telemetry => {
+                let t = Telemetry {
+                    status: all.status,
+                    battery_centivolts: all.battery_centivolts,
+                    battery_status: all.battery_status,
+                    position: all.position,
+                    tracks: [all.left, all.right],
+                    turret: [all.rotate, all.elevate],
+                    fix: all.fix,
+                    satellites: all.satellites,
+                    last_error: all.last_error,
+                    uptime_ms: self.uptime_ms(),
+                    cannon_ready: self.cannon_ready(),
+                };
+                let mut buf = [0u8; response::TELEMETRY_MAX];
+                let n = t.encode(self.telemetry, &mut buf);
+                put(&buf[..n])
+            }
+            Query::Diagnostics => put(&response::diagnostics(
+                &VERSION,
+                all.status,
+                all.last_error,
+                all.battery_centivolts,
+                crate::scale::div_rem(self.uptime_ms(), 1000).0,
+            )),
+            Query::Version => put(&VERSION.encode()),
+            Query::Counters => {
+                let c = &self.counters;
+                let watchdog = self.reset_cause == ResetCause::Watchdog;
+                put(&CountersReport {
+                    uptime_ms: self.uptime_ms(),
+                    frames: c.frames,
+                    rejected: c.rejected,
+                    ignored_in_estop: c.ignored_in_estop,
+                    fire_ignored: c.fire_ignored,
+                    bus_timeouts: c.bus_timeouts,
+                    link_losses: c.link_losses,
+                    dropped: c.dropped,
+                    reset_cause: self.reset_cause as u8,
+                    watchdog_resets: watchdog as u8,
+                }
+                .encode())
+            }
+            Query::Options => put(&self.options().encode()),
+            Query::Battery
+            | Query::Position
+            | Query::CannonStatus
+            | Query::Gps
+            | Query::AllSensors
+            | Query::Status => 0,
+        }
+    }
+
+    /// The options and arming state (0xF4).
+    pub fn options(&self) -> Options {
+        Options {
+            pec_required: self.pec_required,
+            link_timeout_ms: self.link_timeout.millis(),
+            arming_required: self.arming_required,
+            armed: self.armed,
+            link_lost: self.link.lost(),
         }
     }
 
@@ -397,7 +596,7 @@ impl Controller {
         OutputLevels {
             duty: self.duty,
             switches: [
-                self.laser,
+                self.laser_lit(),
                 self.ir,
                 self.cannon.is_firing(),
                 light(0),

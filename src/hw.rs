@@ -5,7 +5,7 @@
 //! sources that a board lacks return `None`.
 
 use crate::scale::{AdcRaw, Duty};
-use crate::wire::response::{Gps, Position};
+use crate::wire::response::{Gps, GpsPrecise, Position};
 
 /// The four motors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -83,11 +83,16 @@ pub trait PositionSource {
     }
 }
 
-/// Where 0xE3's GPS data comes from.
+/// Where 0xE3's and 0xE4's GPS data comes from.
 pub trait GpsSource {
     /// The current fix, `None` when there is no receiver (reported as no fix).
     fn gps(&mut self) -> Option<Gps> {
         None
+    }
+
+    /// The current fix at 0xE4's precision (**ext**); by default 0xE3's values, rescaled.
+    fn gps_precise(&mut self) -> Option<GpsPrecise> {
+        self.gps().map(GpsPrecise::from)
     }
 }
 
@@ -105,14 +110,15 @@ impl<T: Motors + Outputs + BatteryAdc + PositionSource + GpsSource + Watchdog> H
 /// Why the MCU last reset, read by the board at boot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[repr(u8)]
 pub enum ResetCause {
-    /// Power on, brown-out, or unknown.
+    /// 0: power on, or unknown.
     #[default]
-    PowerOn,
-    /// The external reset pin.
-    External,
-    /// The brown-out detector.
-    BrownOut,
-    /// The hardware watchdog: the main loop stalled (spec §9.1).
-    Watchdog,
+    PowerOn = 0,
+    /// 1: the external reset pin.
+    External = 1,
+    /// 2: the brown-out detector.
+    BrownOut = 2,
+    /// 3: the hardware watchdog: the main loop stalled (spec §9.1).
+    Watchdog = 3,
 }

@@ -8,15 +8,15 @@
 
 use crate::wire::Percent;
 
-/// Rounded `n / d` by shift-and-subtract; `u32::MAX` when `d` is 0.
+/// Quotient and remainder of `n / d` by shift-and-subtract; `(u32::MAX, 0)` when `d` is 0.
 ///
-/// Small on an 8-bit MCU, and exact: equal to `(n + d / 2) / d` computed without overflow.
-pub const fn div_round(n: u32, d: u16) -> u32 {
+/// Small on an 8-bit MCU, where the compiler's `u32` division costs about 1.1 KB of flash.
+pub const fn div_rem(n: u32, d: u16) -> (u32, u16) {
     if d == 0 {
-        return u32::MAX;
+        return (u32::MAX, 0);
     }
     let d = d as u32;
-    // Quotient and remainder of n / d, one bit at a time; r < 2d < 2^17 throughout.
+    // r < 2d < 2^17 throughout.
     let mut q: u32 = 0;
     let mut r: u32 = 0;
     let mut i = 32;
@@ -28,8 +28,13 @@ pub const fn div_round(n: u32, d: u16) -> u32 {
             q |= 1 << i;
         }
     }
-    // Round half up: r / d >= 1/2.
-    if r * 2 >= d && q < u32::MAX {
+    (q, r as u16)
+}
+
+/// Rounded `n / d` (half up), computed without overflow; `u32::MAX` when `d` is 0.
+pub const fn div_round(n: u32, d: u16) -> u32 {
+    let (q, r) = div_rem(n, d);
+    if d != 0 && r as u32 * 2 >= d as u32 && q < u32::MAX {
         q + 1
     } else {
         q
@@ -235,6 +240,8 @@ mod tests {
             assert_eq!(div_round(n, d), want, "{n}/{d}");
         }
         assert_eq!(div_round(5, 0), u32::MAX);
+        assert_eq!(div_rem(1234567, 10), (123456, 7));
+        assert_eq!(div_rem(u32::MAX, 10), (u32::MAX / 10, 5));
     }
 
     #[test]

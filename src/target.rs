@@ -112,7 +112,7 @@ impl RawFrame {
 ///
 /// The status byte is rendered twice: as it is, and with the latched error cleared, which is
 /// what reads after a status read see until the next snapshot.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Responses {
     /// Generation of this snapshot (wrapping).
@@ -131,6 +131,31 @@ pub struct Responses {
     pub gps: [u8; 8],
     /// 0xEF; bytes 0 (status) and 15 (sequence) are filled in by the target.
     pub all_sensors: [u8; 16],
+    /// The extension response the controller rendered for the extension query selected last
+    /// (its first byte is that query's code; see [`Query::is_extension`]).
+    pub ext: [u8; EXT_LEN],
+    /// Bytes of `ext` in use.
+    pub ext_len: u8,
+}
+
+/// Room for the longest extension response (0xF1, 32 bytes).
+pub const EXT_LEN: usize = 32;
+
+impl Default for Responses {
+    fn default() -> Self {
+        Responses {
+            generation: 0,
+            status: Status::empty(),
+            status_cleared: Status::empty(),
+            battery: [0; 5],
+            position: [0; 4],
+            cannon: 0,
+            gps: [0; 8],
+            all_sensors: [0; 16],
+            ext: [0; EXT_LEN],
+            ext_len: 0,
+        }
+    }
 }
 
 /// What reads did since the main loop last looked, so the controller can follow.
@@ -275,7 +300,7 @@ impl Target {
     /// the clock. Follow it with [`Target::advance_read`].
     pub fn peek_read(&self) -> u8 {
         let i = self.read_pos as usize;
-        let len = self.read_query.response_len();
+        let len = self.read_len();
         if i < len {
             self.response_byte(self.read_query, i)
         } else if i == len {
@@ -295,7 +320,7 @@ impl Target {
             self.read_pec_fresh = false;
         }
         let i = self.read_pos as usize;
-        if i < self.read_query.response_len() {
+        if i < self.read_len() {
             self.read_pec = self.read_pec.update(self.response_byte(self.read_query, i));
         }
         self.read_pos = self.read_pos.saturating_add(1);
@@ -309,6 +334,14 @@ impl Target {
         let b = self.peek_read();
         self.advance_read();
         b
+    }
+
+    fn read_len(&self) -> usize {
+        if self.read_query.is_extension() {
+            self.responses.ext_len as usize
+        } else {
+            self.read_query.response_len()
+        }
     }
 
     fn read_pec_value(&self) -> u8 {
@@ -342,6 +375,12 @@ impl Target {
                 AllSensors::SEQUENCE_INDEX => self.sequence,
                 _ => pick(&r.all_sensors),
             },
+            Query::GpsPrecise
+            | Query::Telemetry
+            | Query::Diagnostics
+            | Query::Version
+            | Query::Counters
+            | Query::Options => pick(r.ext.get(..r.ext_len as usize).unwrap_or(&[])),
         }
     }
 
@@ -467,6 +506,8 @@ mod tests {
             cannon: 1,
             gps: [10, 11, 12, 13, 14, 15, 16, 17],
             all_sensors: [0xAA; 16],
+            ext: [0xF4; EXT_LEN],
+            ext_len: 3,
         }
     }
 

@@ -9,6 +9,7 @@ mod battery;
 mod blink;
 mod bus_watch;
 mod cannon;
+mod link;
 mod motion;
 mod supervisor;
 
@@ -16,5 +17,6 @@ pub use battery::{BatteryEvent, BatteryMonitor};
 pub use blink::Blinker;
 pub use bus_watch::BusWatch;
 pub use cannon::{Cannon, CannonState, FireError};
+pub use link::LinkWatch;
 pub use motion::Motion;
 pub use supervisor::Supervisor;

@@ -65,20 +65,38 @@ codes! {
         TurretRotate = 0x10,
         /// 0x11 Turret Elevate.
         TurretElevate = 0x11,
+        /// 0x12 Turret Rotate, 16-bit (**ext**, PROTOCOL.md §6).
+        TurretRotate16 = 0x12,
+        /// 0x13 Turret Elevate, 16-bit (**ext**).
+        TurretElevate16 = 0x13,
         /// 0x20 Tracks Move.
         TracksMove = 0x20,
         /// 0x21 Tracks Turn.
         TracksTurn = 0x21,
+        /// 0x22 Tracks Move, 16-bit (**ext**).
+        TracksMove16 = 0x22,
+        /// 0x23 Tracks Turn, 16-bit (**ext**).
+        TracksTurn16 = 0x23,
         /// 0x30 Laser Toggle.
         Laser = 0x30,
         /// 0x31 IR Toggle.
         Ir = 0x31,
         /// 0x32 Cannon Fire.
         CannonFire = 0x32,
+        /// 0x33 Weapon Arm / Disarm (**ext**, PROTOCOL.md §7).
+        Arm = 0x33,
         /// 0x40 Front Lights.
         FrontLights = 0x40,
         /// 0x41 Rear Lights.
         RearLights = 0x41,
+        /// 0x50 Select the fields of 0xE5 (**ext**, "Dynamic Telemetry").
+        TelemetrySelect = 0x50,
+        /// 0x60 Option: PEC mandatory (**ext**).
+        OptionPecRequired = 0x60,
+        /// 0x61 Option: link-loss timeout (**ext**, PROTOCOL.md §7).
+        OptionLinkTimeout = 0x61,
+        /// 0x62 Option: weapon arming required (**ext**, PROTOCOL.md §7).
+        OptionArmingRequired = 0x62,
         /// 0xE0 Get Battery.
         GetBattery = 0xE0,
         /// 0xE1 Get Position.
@@ -87,16 +105,28 @@ codes! {
         GetCannonStatus = 0xE2,
         /// 0xE3 Get GPS.
         GetGps = 0xE3,
+        /// 0xE4 Get GPS, precise (**ext**).
+        GetGpsPrecise = 0xE4,
+        /// 0xE5 Get Telemetry Set (**ext**).
+        GetTelemetry = 0xE5,
         /// 0xEF Get All Sensors.
         GetAllSensors = 0xEF,
         /// 0xF0 Get Status.
         GetStatus = 0xF0,
+        /// 0xF1 Get Diagnostics, ASCII (**ext**).
+        GetDiagnostics = 0xF1,
+        /// 0xF2 Get Version and capabilities (**ext**).
+        GetVersion = 0xF2,
+        /// 0xF3 Get Counters (**ext**).
+        GetCounters = 0xF3,
+        /// 0xF4 Get Options (**ext**).
+        GetOptions = 0xF4,
         /// 0xFF Emergency Stop.
         EmergencyStop = 0xFF,
     }
 }
 
-/// A query: a code whose write selects what the next read returns (spec §4).
+/// A query: a code whose write selects what the next read returns (spec §4, PROTOCOL.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
@@ -114,17 +144,45 @@ pub enum Query {
     /// 0xF0, 1 byte; selected after reset (PROTOCOL.md §1).
     #[default]
     Status,
+    /// 0xE4 (**ext**), 15 bytes: see [`response::GpsPrecise`].
+    GpsPrecise,
+    /// 0xE5 (**ext**), 3 bytes + the selected fields: see [`response::Telemetry`].
+    Telemetry,
+    /// 0xF1 (**ext**), 32 bytes: the code, then an ASCII summary padded with NUL.
+    Diagnostics,
+    /// 0xF2 (**ext**), 9 bytes: see [`response::Version`].
+    Version,
+    /// 0xF3 (**ext**), 27 bytes: see [`response::CountersReport`].
+    Counters,
+    /// 0xF4 (**ext**), 7 bytes: see [`response::Options`].
+    Options,
 }
 
 impl Query {
-    /// Every query, in code order.
-    pub const ALL: [Query; 6] = [
+    /// The queries of protocol v1 (spec §4), in code order.
+    pub const V1: [Query; 6] = [
         Query::Battery,
         Query::Position,
         Query::CannonStatus,
         Query::Gps,
         Query::AllSensors,
         Query::Status,
+    ];
+
+    /// Every query, v1 first, then the extensions.
+    pub const ALL: [Query; 12] = [
+        Query::Battery,
+        Query::Position,
+        Query::CannonStatus,
+        Query::Gps,
+        Query::AllSensors,
+        Query::Status,
+        Query::GpsPrecise,
+        Query::Telemetry,
+        Query::Diagnostics,
+        Query::Version,
+        Query::Counters,
+        Query::Options,
     ];
 
     /// The query a code selects, if it is one.
@@ -134,8 +192,14 @@ impl Query {
             0xE1 => Some(Query::Position),
             0xE2 => Some(Query::CannonStatus),
             0xE3 => Some(Query::Gps),
+            0xE4 => Some(Query::GpsPrecise),
+            0xE5 => Some(Query::Telemetry),
             0xEF => Some(Query::AllSensors),
             0xF0 => Some(Query::Status),
+            0xF1 => Some(Query::Diagnostics),
+            0xF2 => Some(Query::Version),
+            0xF3 => Some(Query::Counters),
+            0xF4 => Some(Query::Options),
             _ => None,
         }
     }
@@ -147,12 +211,38 @@ impl Query {
             Query::Position => 0xE1,
             Query::CannonStatus => 0xE2,
             Query::Gps => 0xE3,
+            Query::GpsPrecise => 0xE4,
+            Query::Telemetry => 0xE5,
             Query::AllSensors => 0xEF,
             Query::Status => 0xF0,
+            Query::Diagnostics => 0xF1,
+            Query::Version => 0xF2,
+            Query::Counters => 0xF3,
+            Query::Options => 0xF4,
         }
     }
 
-    /// Length of its response in bytes, PEC excluded (spec §4).
+    /// True for the extension queries of PROTOCOL.md §6.
+    ///
+    /// Their responses start with the query's code and come from one buffer the main loop
+    /// fills once it has seen the query's write: a master writes the query, then reads (the
+    /// driver does); a combined write-then-read sent before the controller saw the query may
+    /// return another extension response, which its first byte tells apart, and is retried.
+    pub const fn is_extension(self) -> bool {
+        matches!(
+            self,
+            Query::GpsPrecise
+                | Query::Telemetry
+                | Query::Diagnostics
+                | Query::Version
+                | Query::Counters
+                | Query::Options
+        )
+    }
+
+    /// Length of its response in bytes, PEC excluded (spec §4). For 0xE5 the length depends
+    /// on the selected fields ([`response::TelemetryFields::response_len`]); this is its
+    /// maximum.
     pub const fn response_len(self) -> usize {
         match self {
             Query::Battery => response::Battery::LEN,
@@ -161,7 +251,62 @@ impl Query {
             Query::Gps => response::Gps::LEN,
             Query::AllSensors => response::AllSensors::LEN,
             Query::Status => 1,
+            Query::GpsPrecise => response::GpsPrecise::LEN,
+            Query::Telemetry => response::TelemetryFields::all().response_len(),
+            Query::Diagnostics => response::DIAGNOSTICS_LEN,
+            Query::Version => response::Version::LEN,
+            Query::Counters => response::CountersReport::LEN,
+            Query::Options => response::Options::LEN,
         }
+    }
+}
+
+/// A controller option (**ext**, PROTOCOL.md §6–7), set with 0x60–0x62.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
+pub enum Setting {
+    /// 0x60: writes other than queries and `FF 00` need a valid PEC.
+    PecRequired(bool),
+    /// 0x61: link-loss timeout in ms, 0 = off, else 50…=60000 ([`LinkTimeout`]).
+    LinkTimeout(LinkTimeout),
+    /// 0x62: the cannon fires and the laser lights only while armed.
+    ArmingRequired(bool),
+}
+
+/// The link-loss timeout: off, or 50…=60000 ms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct LinkTimeout(u16);
+
+impl LinkTimeout {
+    /// Off (the default: a v1 master may send a setpoint once and expect it to hold).
+    pub const OFF: LinkTimeout = LinkTimeout(0);
+    /// The shortest timeout accepted, in ms.
+    pub const MIN_MS: u16 = 50;
+    /// The longest timeout accepted, in ms.
+    pub const MAX_MS: u16 = 60_000;
+
+    /// `Some` for 0 (off) and for 50…=60000 ms.
+    pub const fn from_millis(ms: u16) -> Option<LinkTimeout> {
+        if ms == 0 || (ms >= Self::MIN_MS && ms <= Self::MAX_MS) {
+            Some(LinkTimeout(ms))
+        } else {
+            None
+        }
+    }
+
+    /// The timeout in ms, 0 when off.
+    pub const fn millis(self) -> u16 {
+        self.0
+    }
+}
+
+#[cfg(feature = "arbitrary")]
+impl<'a> arbitrary::Arbitrary<'a> for LinkTimeout {
+    fn arbitrary(u: &mut arbitrary::Unstructured<'a>) -> arbitrary::Result<Self> {
+        let ms = u.int_in_range(0..=LinkTimeout::MAX_MS)?;
+        Ok(LinkTimeout::from_millis(ms).unwrap_or(LinkTimeout::OFF))
     }
 }
 
@@ -193,6 +338,14 @@ pub enum Command {
     EmergencyStop,
     /// `0xFF 0x01`: clear the E-stop latch (unless a voltage fault holds it).
     Resume,
+    /// 0x22, 0x23, 0x12, 0x13 (**ext**): the target speed of one axis in 0.01 %.
+    Speed16(Axis, CentiPercent),
+    /// 0x33 (**ext**): arm (`true`) or disarm the weapons.
+    Arm(bool),
+    /// 0x50 (**ext**): the fields 0xE5 returns.
+    SelectTelemetry(response::TelemetryFields),
+    /// 0x60–0x62 (**ext**): set an option.
+    Set(Setting),
 }
 
 impl Command {
@@ -201,10 +354,21 @@ impl Command {
         matches!(
             self,
             Command::Speed(..)
+                | Command::Speed16(..)
                 | Command::Laser(_)
                 | Command::Ir(_)
                 | Command::Fire { .. }
                 | Command::Light(..)
+                | Command::Arm(true)
+        )
+    }
+
+    /// True for writes that need a valid PEC once the PEC-mandatory option is on: everything
+    /// but probes, the read pointer, queries and `FF 00` (a stop must always get through).
+    pub const fn needs_pec_when_required(&self) -> bool {
+        !matches!(
+            self,
+            Command::Probe | Command::ReadPointer | Command::Select(_) | Command::EmergencyStop
         )
     }
 
@@ -235,6 +399,28 @@ impl Command {
             }
             Command::EmergencyStop => (Code::EmergencyStop.into(), Some(0)),
             Command::Resume => (Code::EmergencyStop.into(), Some(1)),
+            Command::Speed16(axis, value) => {
+                let code = match axis {
+                    Axis::Move => Code::TracksMove16,
+                    Axis::Turn => Code::TracksTurn16,
+                    Axis::Rotate => Code::TurretRotate16,
+                    Axis::Elevate => Code::TurretElevate16,
+                };
+                return Encoded::with16(code.into(), value.get() as u16);
+            }
+            Command::Arm(on) => (Code::Arm.into(), Some(on as u8)),
+            Command::SelectTelemetry(fields) => {
+                return Encoded::with16(Code::TelemetrySelect.into(), fields.bits());
+            }
+            Command::Set(Setting::PecRequired(on)) => {
+                (Code::OptionPecRequired.into(), Some(on as u8))
+            }
+            Command::Set(Setting::ArmingRequired(on)) => {
+                (Code::OptionArmingRequired.into(), Some(on as u8))
+            }
+            Command::Set(Setting::LinkTimeout(t)) => {
+                return Encoded::with16(Code::OptionLinkTimeout.into(), t.millis());
+            }
         };
         let mut out = Encoded::default();
         out.push(code);
@@ -253,6 +439,15 @@ pub struct Encoded {
 }
 
 impl Encoded {
+    fn with16(code: u8, value: u16) -> Encoded {
+        let mut out = Encoded::default();
+        let [lo, hi] = value.to_le_bytes();
+        out.push(code);
+        out.push(lo);
+        out.push(hi);
+        out
+    }
+
     fn push(&mut self, b: u8) {
         if let Some(slot) = self.buf.get_mut(self.len as usize) {
             *slot = b;
@@ -300,8 +495,13 @@ pub enum DecodeError {
     OutOfRange {
         /// The code.
         code: u8,
-        /// The rejected data byte.
-        data: u8,
+        /// The rejected data: the data byte, or the little-endian 16-bit value.
+        data: u16,
+    },
+    /// The PEC-mandatory option is on and the write carried no PEC (**ext**).
+    PecMissing {
+        /// The code.
+        code: u8,
     },
     /// The PEC byte did not match.
     PecMismatch {
@@ -319,7 +519,9 @@ impl DecodeError {
             DecodeError::UnknownCode(_) => ErrorCode::UnknownCode,
             DecodeError::WrongLength { .. } => ErrorCode::WrongLength,
             DecodeError::OutOfRange { .. } => ErrorCode::OutOfRange,
-            DecodeError::PecMismatch { .. } => ErrorCode::PecMismatch,
+            DecodeError::PecMismatch { .. } | DecodeError::PecMissing { .. } => {
+                ErrorCode::PecMismatch
+            }
         }
     }
 }
@@ -333,6 +535,9 @@ impl fmt::Display for DecodeError {
             }
             DecodeError::OutOfRange { code, data } => {
                 write!(f, "data {data} out of range for code {code:#04x}")
+            }
+            DecodeError::PecMissing { code } => {
+                write!(f, "PEC required but missing on code {code:#04x}")
             }
             DecodeError::PecMismatch { expected, received } => {
                 write!(
@@ -402,6 +607,43 @@ fn check_pec(address: u8, bytes: &[u8], payload: usize) -> Result<bool, DecodeEr
     }
 }
 
+/// The codes whose data is a little-endian `u16`/`i16` (**ext**): `[code, lo, hi]` plus an
+/// optional PEC. `None` for every other code.
+fn decode16(address: u8, kind: Code, code: u8, bytes: &[u8]) -> Option<Result<Frame, DecodeError>> {
+    let axis = match kind {
+        Code::TracksMove16 => Some(Axis::Move),
+        Code::TracksTurn16 => Some(Axis::Turn),
+        Code::TurretRotate16 => Some(Axis::Rotate),
+        Code::TurretElevate16 => Some(Axis::Elevate),
+        Code::TelemetrySelect | Code::OptionLinkTimeout => None,
+        _ => return None,
+    };
+    let len = bytes.len();
+    let pec = match len {
+        3 => Ok(false),
+        4 => check_pec(address, bytes, 3),
+        _ => Err(DecodeError::WrongLength { code, len }),
+    };
+    Some(pec.and_then(|pec| {
+        let lo = bytes.get(1).copied().unwrap_or(0);
+        let hi = bytes.get(2).copied().unwrap_or(0);
+        let data = u16::from_le_bytes([lo, hi]);
+        let out_of_range = DecodeError::OutOfRange { code, data };
+        let command = match (axis, kind) {
+            (Some(axis), _) => CentiPercent::new(data as i16)
+                .map(|v| Command::Speed16(axis, v))
+                .ok_or(out_of_range)?,
+            (None, Code::TelemetrySelect) => response::TelemetryFields::from_bits(data)
+                .map(Command::SelectTelemetry)
+                .ok_or(out_of_range)?,
+            (None, _) => LinkTimeout::from_millis(data)
+                .map(|t| Command::Set(Setting::LinkTimeout(t)))
+                .ok_or(out_of_range)?,
+        };
+        Ok(Frame { command, pec })
+    }))
+}
+
 /// Decodes one write received at `address` (PROTOCOL.md §1–2, §5).
 ///
 /// ```
@@ -445,6 +687,9 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
             pec,
         });
     }
+    if let Some(result) = decode16(address, kind, code, bytes) {
+        return result;
+    }
     // Every other known code takes exactly one data byte, plus an optional PEC.
     let pec = match len {
         2 => false,
@@ -452,7 +697,10 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
         _ => return Err(wrong_length),
     };
     let data = rest.first().copied().unwrap_or(0);
-    let out_of_range = DecodeError::OutOfRange { code, data };
+    let out_of_range = DecodeError::OutOfRange {
+        code,
+        data: data as u16,
+    };
     let speed = |axis| {
         WireScale::new(data)
             .map(|w| Command::Speed(axis, w.to_percent()))
@@ -483,6 +731,9 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
             1 => Command::Resume,
             _ => return Err(out_of_range),
         },
+        Code::Arm => switch(Command::Arm)?,
+        Code::OptionPecRequired => switch(|on| Command::Set(Setting::PecRequired(on)))?,
+        Code::OptionArmingRequired => switch(|on| Command::Set(Setting::ArmingRequired(on)))?,
         // Queries, the read pointer and unknown codes returned above.
         _ => return Err(DecodeError::UnknownCode(code)),
     };
@@ -601,7 +852,7 @@ mod tests {
 
     #[test]
     fn unknown_codes() {
-        err(&[0x12, 0], DecodeError::UnknownCode(0x12));
+        err(&[0x14, 0], DecodeError::UnknownCode(0x14));
         err(&[0x99], DecodeError::UnknownCode(0x99));
     }
 

@@ -312,6 +312,589 @@ pub const fn next_sequence(seq: u8) -> u8 {
     }
 }
 
+/// 0xE4 Get GPS, precise (**ext**, PROTOCOL.md §6), 15 bytes: the code, lat and lon as i32 in
+/// 1e-7°, altitude i32 in mm, fix, satellites.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
+pub struct GpsPrecise {
+    /// Latitude in 1e-7°.
+    pub lat_e7: i32,
+    /// Longitude in 1e-7°.
+    pub lon_e7: i32,
+    /// Altitude in mm.
+    pub alt_mm: i32,
+    /// Fix quality.
+    pub fix: FixType,
+    /// Satellites in use.
+    pub satellites: u8,
+}
+
+impl Default for GpsPrecise {
+    fn default() -> Self {
+        GpsPrecise::from(Gps::default())
+    }
+}
+
+impl From<Gps> for GpsPrecise {
+    /// The 0xE3 values in 0xE4's units (for a source with no better precision).
+    fn from(g: Gps) -> GpsPrecise {
+        GpsPrecise {
+            lat_e7: g.lat_centideg as i32 * 100_000,
+            lon_e7: g.lon_centideg as i32 * 100_000,
+            alt_mm: g.alt_m as i32 * 1000,
+            fix: g.fix,
+            satellites: g.satellites,
+        }
+    }
+}
+
+fn le32(b: &[u8], i: usize) -> u32 {
+    le16(b, i) as u32 | (le16(b, i + 2) as u32) << 16
+}
+
+impl GpsPrecise {
+    /// Bytes on the wire, the leading code included.
+    pub const LEN: usize = 15;
+
+    /// `[0xE4, lat i32, lon i32, alt i32, fix, sats]`.
+    pub fn encode(&self) -> [u8; Self::LEN] {
+        let mut b = [0u8; Self::LEN];
+        b[0] = 0xE4;
+        b[1..5].copy_from_slice(&self.lat_e7.to_le_bytes());
+        b[5..9].copy_from_slice(&self.lon_e7.to_le_bytes());
+        b[9..13].copy_from_slice(&self.alt_mm.to_le_bytes());
+        b[13] = self.fix.into();
+        b[14] = self.satellites;
+        b
+    }
+
+    /// From the wire (byte 0, the code, is not checked here).
+    pub fn decode(b: &[u8; Self::LEN]) -> GpsPrecise {
+        GpsPrecise {
+            lat_e7: le32(b, 1) as i32,
+            lon_e7: le32(b, 5) as i32,
+            alt_mm: le32(b, 9) as i32,
+            fix: b[13].into(),
+            satellites: b[14],
+        }
+    }
+}
+
+bitflags::bitflags! {
+    /// The fields of 0xE5 (**ext**, "Dynamic Telemetry"), selected with 0x50. They appear in
+    /// bit order, each in the layout given here.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+    pub struct TelemetryFields: u16 {
+        /// Bit 0: status byte (1 byte; reading it here does not clear the latched error).
+        const STATUS = 1 << 0;
+        /// Bit 1: battery centivolts (u16).
+        const BATTERY_CV = 1 << 1;
+        /// Bit 2: battery status (1 byte).
+        const BATTERY_STATUS = 1 << 2;
+        /// Bit 3: position X, Y (2 × i16).
+        const POSITION = 1 << 3;
+        /// Bit 4: left and right track % (2 × i8, ramped speed now).
+        const TRACKS = 1 << 4;
+        /// Bit 5: turret rotate and elevate % (2 × i8).
+        const TURRET = 1 << 5;
+        /// Bit 6: GPS fix and satellites (2 bytes).
+        const GPS_FIX = 1 << 6;
+        /// Bit 7: last error code (1 byte).
+        const LAST_ERROR = 1 << 7;
+        /// Bit 8: uptime in ms (u32, wrapping).
+        const UPTIME = 1 << 8;
+        /// Bit 9: cannon ready (1 byte).
+        const CANNON = 1 << 9;
+    }
+}
+
+#[cfg(feature = "defmt")]
+impl defmt::Format for TelemetryFields {
+    fn format(&self, f: defmt::Formatter) {
+        defmt::write!(f, "TelemetryFields({=u16:#06x})", self.bits())
+    }
+}
+
+#[cfg(feature = "arbitrary")]
+impl<'a> arbitrary::Arbitrary<'a> for TelemetryFields {
+    fn arbitrary(u: &mut arbitrary::Unstructured<'a>) -> arbitrary::Result<Self> {
+        Ok(TelemetryFields::from_bits_truncate(u16::arbitrary(u)?))
+    }
+}
+
+impl TelemetryFields {
+    /// Size in bytes of each field, in bit order.
+    const SIZES: [u8; 10] = [1, 2, 1, 4, 2, 2, 2, 1, 4, 1];
+
+    /// The length of 0xE5's response for these fields: code, mask, fields.
+    pub const fn response_len(&self) -> usize {
+        let mut n = 3;
+        let mut i = 0;
+        while i < Self::SIZES.len() {
+            if self.bits() & (1 << i) != 0 {
+                n += Self::SIZES[i] as usize;
+            }
+            i += 1;
+        }
+        n
+    }
+}
+
+/// The values 0xE5 can report; [`Telemetry::encode`] writes those selected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Telemetry {
+    /// Status byte.
+    pub status: Status,
+    /// Battery in 0.01 V.
+    pub battery_centivolts: u16,
+    /// Battery state.
+    pub battery_status: BatteryStatus,
+    /// Position.
+    pub position: Position,
+    /// Left, right track %.
+    pub tracks: [i8; 2],
+    /// Turret rotate, elevate %.
+    pub turret: [i8; 2],
+    /// GPS fix.
+    pub fix: FixType,
+    /// Satellites.
+    pub satellites: u8,
+    /// Last error code (raw).
+    pub last_error: u8,
+    /// Uptime in ms.
+    pub uptime_ms: u32,
+    /// Cannon ready.
+    pub cannon_ready: bool,
+}
+
+/// The largest 0xE5 response.
+pub const TELEMETRY_MAX: usize = 25;
+
+impl Telemetry {
+    /// Writes `[0xE5, mask lo, mask hi, fields…]` into `out`; returns the length.
+    pub fn encode(&self, fields: TelemetryFields, out: &mut [u8; TELEMETRY_MAX]) -> usize {
+        let mut n = 0;
+        let mut put = |bytes: &[u8]| {
+            for &b in bytes {
+                if let Some(slot) = out.get_mut(n) {
+                    *slot = b;
+                }
+                n += 1;
+            }
+        };
+        let [m0, m1] = fields.bits().to_le_bytes();
+        put(&[0xE5, m0, m1]);
+        let has = |f| fields.contains(f);
+        if has(TelemetryFields::STATUS) {
+            put(&[self.status.bits()]);
+        }
+        if has(TelemetryFields::BATTERY_CV) {
+            put(&self.battery_centivolts.to_le_bytes());
+        }
+        if has(TelemetryFields::BATTERY_STATUS) {
+            put(&[self.battery_status.into()]);
+        }
+        if has(TelemetryFields::POSITION) {
+            put(&self.position.encode());
+        }
+        if has(TelemetryFields::TRACKS) {
+            put(&[self.tracks[0] as u8, self.tracks[1] as u8]);
+        }
+        if has(TelemetryFields::TURRET) {
+            put(&[self.turret[0] as u8, self.turret[1] as u8]);
+        }
+        if has(TelemetryFields::GPS_FIX) {
+            put(&[self.fix.into(), self.satellites]);
+        }
+        if has(TelemetryFields::LAST_ERROR) {
+            put(&[self.last_error]);
+        }
+        if has(TelemetryFields::UPTIME) {
+            put(&self.uptime_ms.to_le_bytes());
+        }
+        if has(TelemetryFields::CANNON) {
+            put(&[self.cannon_ready as u8]);
+        }
+        n.min(TELEMETRY_MAX)
+    }
+
+    /// Decodes a 0xE5 response: the fields it names (in its mask) are `Some`.
+    pub fn decode(bytes: &[u8]) -> Option<TelemetryReport> {
+        let fields = TelemetryFields::from_bits(le16(bytes, 1))?;
+        if bytes.first() != Some(&0xE5) || bytes.len() < fields.response_len() {
+            return None;
+        }
+        let mut r = TelemetryReport {
+            fields,
+            ..TelemetryReport::default()
+        };
+        let mut i = 3;
+        let mut take = |n: usize| {
+            let at = i;
+            i += n;
+            at
+        };
+        let has = |f| fields.contains(f);
+        if has(TelemetryFields::STATUS) {
+            r.status = Some(Status::from_bits_retain(bytes[take(1)]));
+        }
+        if has(TelemetryFields::BATTERY_CV) {
+            r.battery_centivolts = Some(le16(bytes, take(2)));
+        }
+        if has(TelemetryFields::BATTERY_STATUS) {
+            r.battery_status = Some(bytes[take(1)].into());
+        }
+        if has(TelemetryFields::POSITION) {
+            let at = take(4);
+            r.position = Some(Position {
+                x: le16(bytes, at) as i16,
+                y: le16(bytes, at + 2) as i16,
+            });
+        }
+        if has(TelemetryFields::TRACKS) {
+            let at = take(2);
+            r.tracks = Some([bytes[at] as i8, bytes[at + 1] as i8]);
+        }
+        if has(TelemetryFields::TURRET) {
+            let at = take(2);
+            r.turret = Some([bytes[at] as i8, bytes[at + 1] as i8]);
+        }
+        if has(TelemetryFields::GPS_FIX) {
+            let at = take(2);
+            r.gps_fix = Some((bytes[at].into(), bytes[at + 1]));
+        }
+        if has(TelemetryFields::LAST_ERROR) {
+            r.last_error = Some(bytes[take(1)]);
+        }
+        if has(TelemetryFields::UPTIME) {
+            r.uptime_ms = Some(le32(bytes, take(4)));
+        }
+        if has(TelemetryFields::CANNON) {
+            r.cannon_ready = Some(bytes[take(1)] != 0);
+        }
+        Some(r)
+    }
+}
+
+/// A decoded 0xE5 response: each field present when selected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct TelemetryReport {
+    /// The fields the response carries.
+    pub fields: TelemetryFields,
+    /// Status byte.
+    pub status: Option<Status>,
+    /// Battery in 0.01 V.
+    pub battery_centivolts: Option<u16>,
+    /// Battery state.
+    pub battery_status: Option<BatteryStatus>,
+    /// Position.
+    pub position: Option<Position>,
+    /// Left, right track %.
+    pub tracks: Option<[i8; 2]>,
+    /// Turret rotate, elevate %.
+    pub turret: Option<[i8; 2]>,
+    /// GPS fix and satellites.
+    pub gps_fix: Option<(FixType, u8)>,
+    /// Last error code.
+    pub last_error: Option<u8>,
+    /// Uptime in ms.
+    pub uptime_ms: Option<u32>,
+    /// Cannon ready.
+    pub cannon_ready: Option<bool>,
+}
+
+bitflags::bitflags! {
+    /// Capability bits of 0xF2 (**ext**): what a controller supports beyond protocol v1.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+    pub struct Capabilities: u16 {
+        /// SMBus PEC on writes and reads (PROTOCOL.md §5).
+        const PEC = 1 << 0;
+        /// 16-bit parameters 0x12, 0x13, 0x22, 0x23.
+        const PARAMS_16 = 1 << 1;
+        /// 0xE4 precise GPS.
+        const GPS_PRECISE = 1 << 2;
+        /// 0x50 / 0xE5 telemetry sets.
+        const TELEMETRY = 1 << 3;
+        /// 0xF1 ASCII diagnostics.
+        const DIAGNOSTICS_ASCII = 1 << 4;
+        /// 0xF3 counters.
+        const COUNTERS = 1 << 5;
+        /// 0x60–0x62 options and 0xF4.
+        const OPTIONS = 1 << 6;
+        /// Link-loss failsafe (0x61).
+        const LINK_LOSS = 1 << 7;
+        /// Weapon arming (0x33, 0x62).
+        const ARMING = 1 << 8;
+    }
+}
+
+#[cfg(feature = "defmt")]
+impl defmt::Format for Capabilities {
+    fn format(&self, f: defmt::Formatter) {
+        defmt::write!(f, "Capabilities({=u16:#06x})", self.bits())
+    }
+}
+
+/// 0xF2 Get Version (**ext**), 9 bytes: `[0xF2, 'H', 'C', major, minor, patch, protocol,
+/// capabilities u16]`. The magic `HC` tells it apart from a v1 controller's answer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Version {
+    /// Firmware version, major.
+    pub major: u8,
+    /// Firmware version, minor.
+    pub minor: u8,
+    /// Firmware version, patch.
+    pub patch: u8,
+    /// Protocol version (1: v1, with the extensions its capabilities name).
+    pub protocol: u8,
+    /// What the controller supports beyond v1.
+    pub capabilities: Capabilities,
+}
+
+impl Version {
+    /// Bytes on the wire.
+    pub const LEN: usize = 9;
+    /// The magic after the code.
+    pub const MAGIC: [u8; 2] = *b"HC";
+
+    /// The 9 bytes.
+    pub fn encode(&self) -> [u8; Self::LEN] {
+        let [c0, c1] = self.capabilities.bits().to_le_bytes();
+        [
+            0xF2,
+            Self::MAGIC[0],
+            Self::MAGIC[1],
+            self.major,
+            self.minor,
+            self.patch,
+            self.protocol,
+            c0,
+            c1,
+        ]
+    }
+
+    /// `None` when the code or the magic is wrong (a v1 controller, or a read too early).
+    pub fn decode(b: &[u8; Self::LEN]) -> Option<Version> {
+        if b[0] != 0xF2 || b[1..3] != Self::MAGIC {
+            return None;
+        }
+        Some(Version {
+            major: b[3],
+            minor: b[4],
+            patch: b[5],
+            protocol: b[6],
+            capabilities: Capabilities::from_bits_retain(le16(b, 7)),
+        })
+    }
+}
+
+/// 0xF3 Get Counters (**ext**), 27 bytes: the code, uptime ms u32, then u16 counters (frames,
+/// rejected: unknown code, wrong length, out of range, PEC mismatch; ignored in E-stop, fire
+/// ignored, I2C timeouts, link losses, dropped frames), reset cause, watchdog resets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct CountersReport {
+    /// Milliseconds since the controller started (wrapping).
+    pub uptime_ms: u32,
+    /// Valid frames.
+    pub frames: u16,
+    /// Rejected frames by cause: unknown code, wrong length, out of range, PEC mismatch.
+    pub rejected: [u16; 4],
+    /// Actuator commands ignored in E-stop.
+    pub ignored_in_estop: u16,
+    /// Fire commands ignored (not ready, not armed, link lost).
+    pub fire_ignored: u16,
+    /// Transactions abandoned after the I2C timeout.
+    pub bus_timeouts: u16,
+    /// Link-loss failsafe activations.
+    pub link_losses: u16,
+    /// Frames dropped (target queue full).
+    pub dropped: u16,
+    /// Reset cause: 0 power-on, 1 external, 2 brown-out, 3 watchdog.
+    pub reset_cause: u8,
+    /// Watchdog resets seen (this boot's cause; counts are not kept across resets).
+    pub watchdog_resets: u8,
+}
+
+impl CountersReport {
+    /// Bytes on the wire.
+    pub const LEN: usize = 27;
+
+    /// The 27 bytes.
+    pub fn encode(&self) -> [u8; Self::LEN] {
+        let mut b = [0u8; Self::LEN];
+        b[0] = 0xF3;
+        b[1..5].copy_from_slice(&self.uptime_ms.to_le_bytes());
+        let words = [
+            self.frames,
+            self.rejected[0],
+            self.rejected[1],
+            self.rejected[2],
+            self.rejected[3],
+            self.ignored_in_estop,
+            self.fire_ignored,
+            self.bus_timeouts,
+            self.link_losses,
+            self.dropped,
+        ];
+        for (i, w) in words.iter().enumerate() {
+            b[5 + 2 * i..7 + 2 * i].copy_from_slice(&w.to_le_bytes());
+        }
+        b[25] = self.reset_cause;
+        b[26] = self.watchdog_resets;
+        b
+    }
+
+    /// From the wire (byte 0, the code, is not checked here).
+    pub fn decode(b: &[u8; Self::LEN]) -> CountersReport {
+        let w = |i: usize| le16(b, 5 + 2 * i);
+        CountersReport {
+            uptime_ms: le32(b, 1),
+            frames: w(0),
+            rejected: [w(1), w(2), w(3), w(4)],
+            ignored_in_estop: w(5),
+            fire_ignored: w(6),
+            bus_timeouts: w(7),
+            link_losses: w(8),
+            dropped: w(9),
+            reset_cause: b[25],
+            watchdog_resets: b[26],
+        }
+    }
+}
+
+/// 0xF4 Get Options (**ext**), 7 bytes: `[0xF4, pec required, link timeout ms u16, arming
+/// required, armed, link lost]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Options {
+    /// Writes need a valid PEC.
+    pub pec_required: bool,
+    /// Link-loss timeout in ms, 0 = off.
+    pub link_timeout_ms: u16,
+    /// Weapons need arming.
+    pub arming_required: bool,
+    /// Weapons armed now.
+    pub armed: bool,
+    /// The link-loss failsafe is active now.
+    pub link_lost: bool,
+}
+
+impl Options {
+    /// Bytes on the wire.
+    pub const LEN: usize = 7;
+
+    /// The 7 bytes.
+    pub fn encode(&self) -> [u8; Self::LEN] {
+        let [t0, t1] = self.link_timeout_ms.to_le_bytes();
+        [
+            0xF4,
+            self.pec_required as u8,
+            t0,
+            t1,
+            self.arming_required as u8,
+            self.armed as u8,
+            self.link_lost as u8,
+        ]
+    }
+
+    /// From the wire (byte 0, the code, is not checked here).
+    pub fn decode(b: &[u8; Self::LEN]) -> Options {
+        Options {
+            pec_required: b[1] != 0,
+            link_timeout_ms: le16(b, 2),
+            arming_required: b[4] != 0,
+            armed: b[5] != 0,
+            link_lost: b[6] != 0,
+        }
+    }
+}
+
+/// Length of 0xF1's response: the code, then at most 31 ASCII bytes padded with NUL.
+pub const DIAGNOSTICS_LEN: usize = 32;
+
+/// The 0xF1 text being written: bytes past the end are dropped.
+struct Ascii {
+    out: [u8; DIAGNOSTICS_LEN],
+    len: usize,
+}
+
+impl Ascii {
+    fn byte(&mut self, b: u8) {
+        if let Some(slot) = self.out.get_mut(self.len) {
+            *slot = b;
+            self.len += 1;
+        }
+    }
+
+    fn text(&mut self, t: &[u8]) {
+        for &b in t {
+            self.byte(b);
+        }
+    }
+
+    fn decimal(&mut self, v: u32) {
+        let mut digits = [0u8; 10];
+        let (mut v, mut k) = (v, 0);
+        while k < digits.len() {
+            let (q, r) = crate::scale::div_rem(v, 10);
+            digits[k] = b'0' + r as u8;
+            k += 1;
+            v = q;
+            if v == 0 {
+                break;
+            }
+        }
+        while k > 0 {
+            k -= 1;
+            self.byte(digits[k]);
+        }
+    }
+
+    fn hex(&mut self, v: u8) {
+        let digit = |d: u8| if d < 10 { b'0' + d } else { b'A' + d - 10 };
+        self.byte(digit(v >> 4));
+        self.byte(digit(v & 0xF));
+    }
+}
+
+/// Writes the 0xF1 summary: `[0xF1, "HC<major>.<minor>.<patch> S<status hex> E<error>
+/// B<cV> U<uptime s>", NUL…]`, e.g. `HC0.1.0 S21 E0 B1201 U42`.
+///
+/// Formatted by hand: `core::fmt` costs about 5 KB of flash on the ATmega328P.
+pub fn diagnostics(
+    version: &Version,
+    status: Status,
+    last_error: u8,
+    battery_cv: u16,
+    uptime_s: u32,
+) -> [u8; DIAGNOSTICS_LEN] {
+    let mut a = Ascii {
+        out: [0; DIAGNOSTICS_LEN],
+        len: 0,
+    };
+    a.byte(0xF1);
+    a.text(b"HC");
+    a.decimal(version.major as u32);
+    a.byte(b'.');
+    a.decimal(version.minor as u32);
+    a.byte(b'.');
+    a.decimal(version.patch as u32);
+    a.text(b" S");
+    a.hex(status.bits());
+    a.text(b" E");
+    a.decimal(last_error as u32);
+    a.text(b" B");
+    a.decimal(battery_cv as u32);
+    a.text(b" U");
+    a.decimal(uptime_s);
+    a.out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -121,6 +121,13 @@ impl CentiPercent {
     }
 }
 
+#[cfg(feature = "arbitrary")]
+impl<'a> arbitrary::Arbitrary<'a> for CentiPercent {
+    fn arbitrary(u: &mut arbitrary::Unstructured<'a>) -> arbitrary::Result<Self> {
+        Ok(CentiPercent(u.int_in_range(-10000..=10000)?))
+    }
+}
+
 /// Mode of a light (spec §3.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
