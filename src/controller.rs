@@ -379,9 +379,7 @@ impl Controller {
         }
         self.position = hw.position().unwrap_or_default();
         self.gps = hw.gps().unwrap_or_default();
-        if self.ext_selected == Some(Query::GpsPrecise) {
-            self.gps_precise = hw.gps_precise().unwrap_or_default();
-        }
+        self.gps_precise = hw.gps_precise().unwrap_or_default();
         self.cannon.poll(now, self.cooldown());
         self.blinker.poll(now, self.blink_half());
         let config = self.config;
@@ -756,5 +754,270 @@ impl<H: Hardware> Hull<H> {
     /// Hands the hardware back.
     pub fn destroy(self) -> H {
         self.hw
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hw::{BatteryAdc, GpsSource, Motors, Outputs, PositionSource, Watchdog};
+    use crate::scale::AdcRaw;
+    use crate::target::Direction;
+    use crate::wire::pec;
+    use std::{vec, vec::Vec};
+
+    #[derive(Default)]
+    struct Board {
+        duty: [i16; 4],
+        out: [bool; 6],
+        feeds: u32,
+    }
+    impl Motors for Board {
+        fn drive(&mut self, m: Motor, d: Duty) {
+            self.duty[m as usize] = d.get();
+        }
+    }
+    impl Outputs for Board {
+        fn set(&mut self, o: Output, on: bool) {
+            self.out[o as usize] = on;
+        }
+    }
+    impl BatteryAdc for Board {
+        fn sample(&mut self) -> Option<AdcRaw> {
+            AdcRaw::new(443)
+        }
+    }
+    impl PositionSource for Board {}
+    impl GpsSource for Board {
+        fn gps(&mut self) -> Option<Gps> {
+            Some(Gps {
+                lat_centideg: 5150,
+                lon_centideg: -12,
+                alt_m: 30,
+                fix: response::FixType::Fix3D,
+                satellites: 7,
+            })
+        }
+    }
+    impl Watchdog for Board {
+        fn feed(&mut self) {
+            self.feeds += 1;
+        }
+    }
+
+    fn t(ms: u32) -> Instant {
+        Instant::from_millis(ms)
+    }
+
+    fn hull() -> Hull<Board> {
+        let mut h = Hull::new(Config::DEFAULT, ResetCause::PowerOn, Board::default()).unwrap();
+        h.tick(t(0));
+        h
+    }
+
+    fn wr(h: &mut Hull<Board>, now: Instant, bytes: &[u8], n: usize) -> Vec<u8> {
+        h.bus(now, BusEvent::Start(Direction::Write));
+        for &b in bytes {
+            h.bus(now, BusEvent::Write(b));
+        }
+        h.bus(now, BusEvent::Start(Direction::Read));
+        let out = (0..n).filter_map(|_| h.bus(now, BusEvent::Read)).collect();
+        h.bus(now, BusEvent::Stop);
+        out
+    }
+
+    /// Ticks every millisecond from `from` to `to` inclusive, across the wrap.
+    fn run(h: &mut Hull<Board>, from: u32, to: u32) {
+        for dt in 0..=to.wrapping_sub(from) {
+            h.tick(t(from.wrapping_add(dt)));
+        }
+    }
+
+    #[test]
+    fn pec_mandatory_rejects_writes_without_pec_but_not_a_stop() {
+        let mut h = hull();
+        h.write(t(1), &[0x60, 1]);
+        assert!(h.controller().options().pec_required);
+        h.write(t(2), &[0x30, 1]);
+        assert!(!h.hw().out[Output::Laser as usize]);
+        assert_eq!(h.controller().last_error(), ErrorCode::PecMismatch);
+        let p = pec::of_write(0x08, &[0x30, 1]);
+        h.write(t(3), &[0x30, 1, p]);
+        assert!(h.hw().out[Output::Laser as usize]);
+        h.write(t(4), &[0xFF, 0]);
+        assert!(h.controller().estopped(), "FF 00 needs no PEC");
+        h.write(t(5), &[0xFF, 1]);
+        assert!(h.controller().estopped(), "resume does");
+        assert_eq!(h.controller().counters().rejected[3], 2);
+    }
+
+    #[test]
+    fn link_loss_to_the_millisecond_across_the_wrap() {
+        let start = u32::MAX - 300;
+        let mut h = Hull::new(Config::DEFAULT, ResetCause::PowerOn, Board::default()).unwrap();
+        h.tick(t(start));
+        // 0x61: 500 ms.
+        h.write(t(start), &[0x61, 0xF4, 0x01]);
+        h.write(t(start), &[0x20, 200]);
+        h.write(t(start), &[0x31, 1]);
+        run(&mut h, start, start.wrapping_add(499));
+        assert!(!h.controller().options().link_lost);
+        assert!(h.hw().out[Output::Ir as usize]);
+        h.tick(t(start.wrapping_add(500)));
+        assert!(h.controller().options().link_lost);
+        assert!(!h.hw().out[Output::Ir as usize], "IR off at once");
+        assert_eq!(
+            h.controller()
+                .motion()
+                .target(crate::wire::Axis::Move)
+                .get(),
+            0
+        );
+        assert_eq!(
+            h.controller().motion().speed(Motor::Left).get(),
+            95,
+            "ramps down"
+        );
+        assert!(h.hw().duty[0] > 0, "no E-stop: {:?}", h.hw().duty);
+        assert!(!h.controller().estopped());
+        assert_eq!(h.controller().counters().link_losses, 1);
+        h.write(t(start.wrapping_add(600)), &[0x20, 150]);
+        assert!(
+            !h.controller().options().link_lost,
+            "the next valid frame restores it"
+        );
+        assert_eq!(
+            h.controller()
+                .motion()
+                .target(crate::wire::Axis::Move)
+                .get(),
+            50
+        );
+    }
+
+    #[test]
+    fn arming_gates_fire_and_laser() {
+        let mut h = hull();
+        h.write(t(1), &[0x62, 1]);
+        h.write(t(1), &[0x30, 1]);
+        assert!(!h.hw().out[Output::Laser as usize], "not armed: laser dark");
+        h.write(t(2), &[0x32, 50]);
+        assert!(!h.hw().out[Output::Cannon as usize]);
+        assert_eq!(h.controller().counters().fire_ignored, 1);
+        h.write(t(3), &[0x33, 1]);
+        assert!(h.hw().out[Output::Laser as usize]);
+        h.write(t(4), &[0x32, 50]);
+        assert!(h.hw().out[Output::Cannon as usize]);
+        h.write(t(5), &[0xFF, 0]);
+        assert!(!h.controller().options().armed, "E-stop disarms");
+        h.write(t(6), &[0xFF, 1]);
+        h.write(t(6), &[0x33, 1]);
+        assert!(h.controller().options().armed);
+        h.write(t(7), &[0x33, 0]);
+        assert!(!h.controller().options().armed);
+    }
+
+    #[test]
+    fn sixteen_bit_speed() {
+        let mut h = hull();
+        h.write(t(1), &[0x22, 0x88, 0x13]); // +5000 = 50.00 %
+        assert_eq!(
+            h.controller()
+                .motion()
+                .target(crate::wire::Axis::Move)
+                .get(),
+            50
+        );
+        h.write(t(1), &[0x13, 0x0C, 0xFE]); // -500 = -5.00 %
+        assert_eq!(
+            h.controller()
+                .motion()
+                .target(crate::wire::Axis::Elevate)
+                .get(),
+            -5
+        );
+        h.write(t(1), &[0x22, 0x11, 0x27]); // 10001: out of range
+        assert_eq!(h.controller().last_error(), ErrorCode::OutOfRange);
+        assert_eq!(
+            h.controller()
+                .motion()
+                .target(crate::wire::Axis::Move)
+                .get(),
+            50
+        );
+    }
+
+    #[test]
+    fn extension_queries_after_their_write() {
+        let mut h = hull();
+        run(&mut h, 1, 40);
+        h.write(t(40), &[0xF2]);
+        let v = wr(&mut h, t(41), &[0xF2], 9);
+        assert_eq!(&v[..3], &[0xF2, b'H', b'C']);
+        assert_eq!(v[6], 1);
+        assert_eq!(u16::from_le_bytes([v[7], v[8]]), Capabilities::all().bits());
+
+        let g = wr(&mut h, t(42), &[0xE4], 15);
+        assert_eq!(
+            g[0], 0xE4,
+            "combined write-then-read of a new extension query"
+        );
+        assert_eq!(i32::from_le_bytes([g[1], g[2], g[3], g[4]]), 515_000_000);
+        assert_eq!(i32::from_le_bytes([g[9], g[10], g[11], g[12]]), 30_000);
+        assert_eq!(&g[13..], &[2, 7]);
+
+        h.write(t(43), &[0x50, 0x03, 0x00]); // status + battery cV
+        let tl = wr(&mut h, t(43), &[0xE5], 6);
+        assert_eq!(tl[..3], [0xE5, 0x03, 0x00]);
+        assert_eq!(u16::from_le_bytes([tl[4], tl[5]]), 1201);
+        assert_eq!(tl[3] & 0x20, 0x20, "relay closed");
+
+        h.write(t(44), &[0xF1]);
+        let d = wr(&mut h, t(44), &[0xF1], 32);
+        let text = core::str::from_utf8(&d[1..])
+            .unwrap()
+            .trim_end_matches('\0');
+        assert_eq!(text, "HC0.1.0 S21 E0 B1201 U0");
+    }
+
+    #[test]
+    fn counters_and_options_layouts() {
+        let mut h = hull();
+        h.write(t(1), &[0x99]);
+        h.write(t(2), &[0x20, 250]);
+        h.write(t(3), &[0xF3]);
+        let c = wr(&mut h, t(1500), &[0xF3], 27);
+        let r = CountersReport::decode(&c.clone().try_into().unwrap());
+        assert_eq!(c[0], 0xF3);
+        assert_eq!(r.rejected, [1, 0, 1, 0]);
+        assert_eq!(r.uptime_ms, 1500);
+        h.write(t(1501), &[0x61, 0x32, 0x00]);
+        let o = wr(&mut h, t(1502), &[0xF4], 7);
+        assert_eq!(o, vec![0xF4, 0, 50, 0, 0, 0, 0]);
+        h.write(t(1503), &[0x61, 0x31, 0x00]); // 49 ms: below the minimum
+        assert_eq!(h.controller().last_error(), ErrorCode::OutOfRange);
+    }
+
+    #[test]
+    fn watchdog_reset_is_reported_and_cleared_by_a_status_read() {
+        let mut h = Hull::new(Config::DEFAULT, ResetCause::Watchdog, Board::default()).unwrap();
+        h.tick(t(0));
+        assert_eq!(h.controller().last_error(), ErrorCode::WatchdogReset);
+        assert_eq!(wr(&mut h, t(1), &[0xF0], 1)[0] & 0x40, 0x40);
+        assert_eq!(wr(&mut h, t(2), &[0xF0], 1)[0] & 0x40, 0);
+        assert_eq!(wr(&mut h, t(3), &[0xEF], 16)[14], 7, "the code stays");
+    }
+
+    #[test]
+    fn supervisor_feeds_only_while_on_time() {
+        let mut h = hull();
+        run(&mut h, 1, 100);
+        let fed = h.hw().feeds;
+        assert_eq!(fed, 101);
+        h.tick(t(620)); // the motor tick due at 100 is 520 ms late
+        assert_eq!(h.hw().feeds, fed);
+        run(&mut h, 621, 700);
+        assert_eq!(h.hw().feeds, fed, "withheld until reset");
+        assert!(h.controller().stalled());
     }
 }

@@ -42,12 +42,15 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
-// `arbitrary` (a fuzzing aid, host only) needs std; the library itself never uses it.
-#[cfg(feature = "arbitrary")]
+// `arbitrary` (a fuzzing aid, host only) and the unit tests need std; the library never
+// uses it.
+#[cfg(any(test, feature = "arbitrary"))]
 extern crate std;
 
 pub mod config;
 pub mod controller;
+/// The master-side driver: a `HullController` over an `embedded-hal` I2C bus.
+pub mod driver;
 pub mod hw;
 pub mod machines;
 pub mod scale;
