@@ -1,0 +1,201 @@
+//! The hull controller on an Arduino Nano: protocol v1 at I2C address 0x08.
+//!
+//! Wiring: see the crate's README (motors on D3/D5/D6/D11 with direction pins D2/D4/D7/D12,
+//! laser D8, IR D9, cannon D10, lights A1/A2, relay A3, battery divider on A0, I2C on A4/A5).
+//!
+//! Run: `cargo build --release` (nightly, pinned by `rust-toolchain.toml`), then flash
+//! `target/avr-none/release/hull.elf` with avrdude, or run it in simavr with the harness in
+//! `../simavr-harness`.
+//!
+//! Structure: the TWI interrupt ([`on_twi`]) moves bytes between the bus and the core's
+//! `Target`; the main loop takes whole frames, runs the `Controller`, and installs a rendered
+//! snapshot of every response while the bus is idle. The main loop's critical sections are a
+//! few dozen cycles except the snapshot install (a 41-byte copy), which runs only when the
+//! content changed.
+#![no_std]
+#![no_main]
+#![feature(abi_avr_interrupt)]
+#![feature(asm_experimental_arch)]
+
+use hull_atmega328p::board::{self, Board};
+use hull_atmega328p::clock::Clock;
+use hull_atmega328p::shared::IsrCell;
+use hull_atmega328p::twi::{self, Event};
+use hull_controller::target::{Direction, ReadNotes, Responses, Target};
+use hull_controller::{Config, Controller};
+
+const CONFIG: Config = Config::DEFAULT;
+
+/// The bus side, shared with the TWI interrupt.
+static TARGET: IsrCell<Bus> = IsrCell::uninit();
+/// The controller, main loop only (a static so that `avr-size` counts it).
+static CONTROLLER: IsrCell<Controller> = IsrCell::uninit();
+
+/// The core's target plus the board's one bit of bus state.
+struct Bus {
+    target: Target,
+    /// The target is in a read that the bus has not started yet: the ISR opens one
+    /// speculatively after every transaction, so that the first byte of the next read is
+    /// ready before its address arrives (the TWI needs it before it releases SCL). Such a read
+    /// is no open transaction for the I2C-timeout watch, and a snapshot may be installed.
+    speculative: bool,
+}
+
+impl Bus {
+    /// Opens the speculative read and prepares its first byte.
+    #[inline(always)]
+    fn speculate(&mut self) {
+        self.target.start(Direction::Read);
+        self.speculative = true;
+        twi::set_tx(self.target.peek_read());
+    }
+
+    #[inline(always)]
+    fn quiet(&self) -> bool {
+        self.speculative || self.target.is_idle()
+    }
+}
+
+/// The TWI handler: SCL is already released (see `twi`).
+#[inline(always)]
+fn on_twi(ev: Event) {
+    // SAFETY: this is the one handler using TARGET.
+    let bus = unsafe { TARGET.isr() };
+    let t = &mut bus.target;
+    match ev {
+        Event::StartWrite => {
+            bus.speculative = false;
+            t.start(Direction::Write);
+        }
+        Event::Received(b) => t.write(b),
+        Event::StartRead => {
+            if !bus.speculative {
+                t.start(Direction::Read);
+            }
+            bus.speculative = false;
+            t.advance_read();
+            twi::set_tx(t.peek_read());
+        }
+        Event::Sent => {
+            t.advance_read();
+            twi::set_tx(t.peek_read());
+        }
+        Event::Stop { repeated: true } => {
+            // Repeated START: the target closes the write and opens the read, as one
+            // combined transaction (its PEC covers the write).
+            bus.speculate();
+        }
+        Event::Stop { repeated: false } | Event::ReadDone => {
+            t.stop();
+            bus.speculate();
+        }
+        Event::BusError => {
+            t.abandon();
+            bus.speculate();
+        }
+        Event::Other(_) => {}
+    }
+}
+
+hull_atmega328p::twi_slave_interrupt!(on_twi);
+
+/// Main-loop passes started (wrapping). The emulation harness waits on it; one byte of RAM.
+#[no_mangle]
+static mut LOOP_PASSES: u8 = 0;
+
+/// TEST ONLY (`stall-test`): the frame that stalls the main loop.
+#[cfg(feature = "stall-test")]
+const STALL_FRAME: [u8; 2] = [0xFE, 0x57];
+
+/// Responses equal but for the generation.
+fn same_content(a: &Responses, b: &Responses) -> bool {
+    Responses { generation: b.generation, ..*a } == *b
+}
+
+#[avr_device::entry]
+fn main() -> ! {
+    let cause = board::reset_cause_and_watchdog();
+    let mut board = Board::new();
+    let mut clock = Clock::start();
+    let controller = match Controller::new(CONFIG, cause) {
+        Ok(c) => c,
+        Err(_) => loop {},
+    };
+    // SAFETY: interrupts are still disabled; each cell is initialised once.
+    unsafe { CONTROLLER.init(controller) };
+    let ctl = CONTROLLER.with(|c| c as *mut Controller);
+    // SAFETY: only the main loop uses CONTROLLER, through this one reference.
+    let ctl = unsafe { &mut *ctl };
+    ctl.apply(&mut board);
+    let mut last = ctl.render();
+    // SAFETY: as above.
+    unsafe {
+        TARGET.init(Bus {
+            target: Target::new(CONFIG.address, last),
+            speculative: false,
+        })
+    };
+    TARGET.with(|bus| {
+        bus.speculate();
+        twi::init(CONFIG.address);
+    });
+    // SAFETY: everything the interrupt uses is initialised.
+    unsafe { avr_device::interrupt::enable() };
+
+    let mut dirty = false;
+    loop {
+        // SAFETY: a byte only the main loop writes.
+        unsafe {
+            let p = core::ptr::addr_of_mut!(LOOP_PASSES);
+            p.write_volatile(p.read_volatile().wrapping_add(1));
+        }
+        let now = clock.now();
+        let notes = TARGET.with(|bus| bus.target.take_notes());
+        if notes != ReadNotes::default() {
+            ctl.notes(notes);
+            dirty = true;
+        }
+        while let Some(frame) = TARGET.with(|bus| bus.target.take_frame()) {
+            #[cfg(feature = "stall-test")]
+            if frame.kept() == STALL_FRAME {
+                loop {}
+            }
+            ctl.handle(now, &frame, &mut board);
+            dirty = true;
+        }
+        ctl.tick(now, &mut board);
+        let open = TARGET.with(|bus| if bus.speculative { None } else { bus.target.open_transaction() });
+        if ctl.watch_bus(now, open) {
+            TARGET.with(|bus| {
+                bus.target.abandon();
+                twi::reinit(CONFIG.address);
+                bus.speculate();
+            });
+            dirty = true;
+        }
+        let r = ctl.render();
+        if dirty || !same_content(&r, &last) {
+            let done = TARGET.with(|bus| {
+                if !bus.quiet() {
+                    return false;
+                }
+                bus.target.install(&r);
+                if bus.speculative {
+                    twi::set_tx(bus.target.peek_read());
+                }
+                true
+            });
+            if done {
+                last = r;
+                dirty = false;
+            } else {
+                dirty = true;
+            }
+        }
+    }
+}
+
+#[panic_handler]
+fn panic(_info: &core::panic::PanicInfo) -> ! {
+    loop {}
+}

@@ -1,0 +1,193 @@
+//! The Nano's pins and peripherals behind the `hull_controller::hw` traits.
+//!
+//! | function | pin | MCU | peripheral |
+//! |---|---|---|---|
+//! | left track PWM / direction | D6 / D7 | PD6 / PD7 | OC0A (Timer0 fast PWM, 976 Hz) |
+//! | right track PWM / direction | D5 / D4 | PD5 / PD4 | OC0B |
+//! | turret rotate PWM / direction | D11 / D12 | PB3 / PB4 | OC2A (Timer2 fast PWM, 976 Hz) |
+//! | turret elevate PWM / direction | D3 / D2 | PD3 / PD2 | OC2B |
+//! | laser, IR, cannon | D8, D9, D10 | PB0, PB1, PB2 | outputs |
+//! | front light, rear light, relay | A1, A2, A3 | PC1, PC2, PC3 | outputs |
+//! | battery divider | A0 | PC0 | ADC0, AVcc reference |
+//! | I2C SDA / SCL | A4 / A5 | PC4 / PC5 | TWI slave 0x08 |
+//!
+//! Timer1 is the millisecond clock ([`crate::clock`]). Direction pins are high for forward.
+//! A duty of 0 disconnects the PWM pin from its timer (pin low): fast PWM with OCR = 0 would
+//! still give a 62.5 ns spike every period.
+
+use core::ptr::{read_volatile, write_volatile};
+use hull_controller::hw::{
+    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, ResetCause, Watchdog,
+};
+use hull_controller::scale::{AdcRaw, Duty};
+
+const DDRB: *mut u8 = 0x24 as *mut u8;
+const PORTB: *mut u8 = 0x25 as *mut u8;
+const DDRC: *mut u8 = 0x27 as *mut u8;
+const PORTC: *mut u8 = 0x28 as *mut u8;
+const DDRD: *mut u8 = 0x2A as *mut u8;
+const PORTD: *mut u8 = 0x2B as *mut u8;
+const TCCR0A: *mut u8 = 0x44 as *mut u8;
+const TCCR0B: *mut u8 = 0x45 as *mut u8;
+const OCR0A: *mut u8 = 0x47 as *mut u8;
+const OCR0B: *mut u8 = 0x48 as *mut u8;
+const MCUSR: *mut u8 = 0x54 as *mut u8;
+const WDTCSR: *mut u8 = 0x60 as *mut u8;
+const ADCL: *mut u8 = 0x78 as *mut u8;
+const ADCH: *mut u8 = 0x79 as *mut u8;
+const ADCSRA: *mut u8 = 0x7A as *mut u8;
+const ADMUX: *mut u8 = 0x7C as *mut u8;
+const DIDR0: *mut u8 = 0x7E as *mut u8;
+const TCCR2A: *mut u8 = 0xB0 as *mut u8;
+const TCCR2B: *mut u8 = 0xB1 as *mut u8;
+const OCR2A: *mut u8 = 0xB3 as *mut u8;
+const OCR2B: *mut u8 = 0xB4 as *mut u8;
+
+/// Fast PWM (WGM 3), both channels non-inverting (COMxA1 | COMxB1).
+const PWM_MODE: u8 = 0x03;
+const COM_A: u8 = 0x80;
+const COM_B: u8 = 0x20;
+/// ADEN | ADSC | prescaler 128 (125 kHz ADC clock).
+const ADC_START: u8 = 0xC7;
+const ADSC: u8 = 0x40;
+
+#[inline(always)]
+fn rd(r: *mut u8) -> u8 {
+    // SAFETY: an I/O register of the ATmega328P.
+    unsafe { read_volatile(r) }
+}
+
+#[inline(always)]
+fn wr(r: *mut u8, v: u8) {
+    // SAFETY: an I/O register of the ATmega328P.
+    unsafe { write_volatile(r, v) }
+}
+
+#[inline(always)]
+fn set_bit(r: *mut u8, mask: u8, on: bool) {
+    let v = rd(r);
+    wr(r, if on { v | mask } else { v & !mask });
+}
+
+/// Reads and clears the reset flags, then (re)starts the watchdog at 1 s.
+///
+/// Call first thing at boot with interrupts disabled: after a watchdog reset the watchdog
+/// stays enabled at its shortest timeout (16 ms) until WDRF is cleared and it is reconfigured.
+pub fn reset_cause_and_watchdog() -> ResetCause {
+    let flags = rd(MCUSR);
+    wr(MCUSR, 0); // clears WDRF (needed before WDE can change) and the others
+    // SAFETY: `wdr`, then the timed sequence: WDCE | WDE, then within 4 cycles the new value.
+    unsafe {
+        core::arch::asm!(
+            "wdr",
+            "sts 0x60, {ce}",
+            "sts 0x60, {val}",
+            ce = in(reg) 0x18u8,  // WDCE | WDE
+            val = in(reg) 0x0Eu8, // WDE | WDP2 | WDP1: 1 s, reset mode
+        );
+    }
+    let _ = WDTCSR;
+    if flags & 0x08 != 0 {
+        ResetCause::Watchdog
+    } else if flags & 0x04 != 0 {
+        ResetCause::BrownOut
+    } else if flags & 0x02 != 0 {
+        ResetCause::External
+    } else {
+        ResetCause::PowerOn
+    }
+}
+
+/// The Nano's outputs, ADC and watchdog.
+pub struct Board {
+    _private: (),
+}
+
+impl Board {
+    /// Configures every pin with every output off, the PWM timers and the ADC.
+    pub fn new() -> Board {
+        // All outputs low first, then direction registers.
+        wr(PORTB, 0);
+        wr(PORTC, 0);
+        wr(PORTD, 0);
+        wr(DDRB, 0x1F); // PB0..PB4
+        wr(DDRC, 0x0E); // PC1..PC3
+        wr(DDRD, 0xFC); // PD2..PD7
+        wr(OCR0A, 0);
+        wr(OCR0B, 0);
+        wr(OCR2A, 0);
+        wr(OCR2B, 0);
+        wr(TCCR0A, PWM_MODE); // pins disconnected until a duty is driven
+        wr(TCCR0B, 0x03); // clk/64: 976 Hz
+        wr(TCCR2A, PWM_MODE);
+        wr(TCCR2B, 0x04); // clk/64 on Timer2
+        wr(DIDR0, 0x01); // ADC0 digital input off
+        wr(ADMUX, 0x40); // AVcc reference, channel 0
+        wr(ADCSRA, ADC_START);
+        Board { _private: () }
+    }
+}
+
+impl Default for Board {
+    fn default() -> Self {
+        Board::new()
+    }
+}
+
+impl Motors for Board {
+    fn drive(&mut self, motor: Motor, duty: Duty) {
+        let (tccr, com, ocr, port, dir) = match motor {
+            Motor::Left => (TCCR0A, COM_A, OCR0A, PORTD, 1 << 7),
+            Motor::Right => (TCCR0A, COM_B, OCR0B, PORTD, 1 << 4),
+            Motor::Rotate => (TCCR2A, COM_A, OCR2A, PORTB, 1 << 4),
+            Motor::Elevate => (TCCR2A, COM_B, OCR2B, PORTD, 1 << 2),
+        };
+        let mag = duty.magnitude();
+        if mag == 0 {
+            set_bit(tccr, com, false);
+        }
+        if rd(ocr) != mag {
+            wr(ocr, mag);
+        }
+        set_bit(port, dir, duty.is_forward());
+        if mag != 0 {
+            set_bit(tccr, com, true);
+        }
+    }
+}
+
+impl Outputs for Board {
+    fn set(&mut self, output: Output, on: bool) {
+        let (port, mask) = match output {
+            Output::Laser => (PORTB, 1 << 0),
+            Output::Ir => (PORTB, 1 << 1),
+            Output::Cannon => (PORTB, 1 << 2),
+            Output::FrontLight => (PORTC, 1 << 1),
+            Output::RearLight => (PORTC, 1 << 2),
+            Output::Relay => (PORTC, 1 << 3),
+        };
+        set_bit(port, mask, on);
+    }
+}
+
+impl BatteryAdc for Board {
+    /// Converts now: 13 ADC clocks, 104 µs of busy waiting every battery check (2 s).
+    fn sample(&mut self) -> Option<AdcRaw> {
+        while rd(ADCSRA) & ADSC != 0 {} // the conversion started at boot, if still running
+        wr(ADCSRA, ADC_START);
+        while rd(ADCSRA) & ADSC != 0 {}
+        let lo = rd(ADCL);
+        let hi = rd(ADCH);
+        AdcRaw::new(u16::from_le_bytes([lo, hi]))
+    }
+}
+
+impl PositionSource for Board {}
+impl GpsSource for Board {}
+
+impl Watchdog for Board {
+    fn feed(&mut self) {
+        // SAFETY: `wdr` restarts the watchdog timer; no other effect.
+        unsafe { core::arch::asm!("wdr") };
+    }
+}

@@ -1,0 +1,61 @@
+//! Milliseconds from Timer1, free-running at 16 MHz / 1024 (64 µs per count), no interrupt.
+//!
+//! No timer interrupt means nothing but the TWI interrupt ever delays the TWI interrupt, and
+//! Timer0 and Timer2 stay free for four PWM outputs. [`Clock::now`] must be called at least
+//! once per Timer1 wrap (4.19 s); the watchdog resets the MCU long before a main loop that slow.
+//! 125 counts × 8 = 1000 × 1: the remainder is kept in eighths of a count, so no time is lost.
+
+use core::ptr::{read_volatile, write_volatile};
+use hull_controller::Instant;
+
+const TCCR1A: *mut u8 = 0x80 as *mut u8;
+const TCCR1B: *mut u8 = 0x81 as *mut u8;
+const TCNT1L: *mut u8 = 0x84 as *mut u8;
+const TCNT1H: *mut u8 = 0x85 as *mut u8;
+
+/// The millisecond clock.
+pub struct Clock {
+    last: u16,
+    /// counts × 8 not yet turned into milliseconds (125 per ms)
+    rem: u32,
+    ms: u32,
+}
+
+fn tcnt1() -> u16 {
+    // SAFETY: Timer1 registers; low byte first latches the high byte (TEMP). No interrupt
+    // handler touches a 16-bit Timer1 register, so TEMP cannot be clobbered in between.
+    unsafe {
+        let lo = read_volatile(TCNT1L);
+        let hi = read_volatile(TCNT1H);
+        u16::from_le_bytes([lo, hi])
+    }
+}
+
+impl Clock {
+    /// Starts Timer1 (normal mode, /1024) at 0 ms.
+    pub fn start() -> Clock {
+        // SAFETY: Timer1 registers.
+        unsafe {
+            write_volatile(TCCR1A, 0);
+            write_volatile(TCCR1B, 0x05); // CS12 | CS10: clk/1024
+        }
+        Clock { last: tcnt1(), rem: 0, ms: 0 }
+    }
+
+    /// Milliseconds since [`Clock::start`].
+    pub fn now(&mut self) -> Instant {
+        let t = tcnt1();
+        let delta = t.wrapping_sub(self.last);
+        self.last = t;
+        self.rem += (delta as u32) << 3;
+        while self.rem >= 1000 {
+            self.rem -= 1000;
+            self.ms = self.ms.wrapping_add(8);
+        }
+        while self.rem >= 125 {
+            self.rem -= 125;
+            self.ms = self.ms.wrapping_add(1);
+        }
+        Instant::from_millis(self.ms)
+    }
+}

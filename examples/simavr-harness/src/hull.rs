@@ -1,0 +1,178 @@
+//! The hull firmware in the simulator: its pin map, its clock, and waiting for its main loop.
+//!
+//! Pin map and registers as in `examples/atmega328p/src/board.rs`; this file restates them
+//! (so a wrong constant there cannot pass its own test).
+
+use crate::avr::{reg, Avr, I2cError};
+use crate::elf::Elf;
+use std::path::{Path, PathBuf};
+
+/// The hull's I2C address.
+pub const ADDR: u8 = 0x08;
+/// The ADC reading the virtual hull's board returns by default (12.01 V).
+pub const DEFAULT_BATTERY_RAW: u16 = 443;
+/// CPU clock of the Nano.
+pub const F_CPU: u32 = 16_000_000;
+
+/// The firmware ELF: `$HULL_ELF`, else the release build next to this crate.
+pub fn default_elf() -> PathBuf {
+    std::env::var_os("HULL_ELF").map(PathBuf::from).unwrap_or_else(|| {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../atmega328p/target/avr-none/release/hull.elf")
+    })
+}
+
+/// The `stall-test` firmware ELF: `$HULL_STALL_ELF`, else `target/stall` of the firmware crate.
+pub fn stall_elf() -> PathBuf {
+    std::env::var_os("HULL_STALL_ELF").map(PathBuf::from).unwrap_or_else(|| {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../atmega328p/target/stall/avr-none/release/hull.elf")
+    })
+}
+
+/// Signed duties and output levels, read from the OCR registers, the COM bits and the pins.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Outputs {
+    /// left, right, rotate, elevate: −255…255
+    pub duty: [i16; 4],
+    /// laser, ir, cannon, front, rear, relay
+    pub level: [bool; 6],
+}
+
+impl Outputs {
+    /// The virtual hull's `outputs` line.
+    pub fn line(&self) -> String {
+        let d = self.duty;
+        let l = self.level.map(|b| b as u8);
+        format!(
+            "outputs left={} right={} rotate={} elevate={} laser={} ir={} cannon={} front={} rear={} relay={}",
+            d[0], d[1], d[2], d[3], l[0], l[1], l[2], l[3], l[4], l[5]
+        )
+    }
+}
+
+/// The running firmware.
+pub struct Hull {
+    /// The simulator (bus master, registers, measurements).
+    pub avr: Avr,
+    passes_addr: u16,
+    bss_end: u16,
+}
+
+impl Hull {
+    /// Loads `elf`, puts the default battery on ADC0 and runs until the firmware's clock runs.
+    pub fn new(elf: &Path, scl_hz: u32) -> Hull {
+        let info = Elf::read(elf).unwrap_or_else(|e| panic!("cannot read {}: {e}", elf.display()));
+        let passes_addr = info.data_addr("LOOP_PASSES").expect("firmware exports LOOP_PASSES");
+        let bss_end = info.data_addr("__bss_end").unwrap_or(0x100);
+        let mut avr = Avr::new(elf, F_CPU);
+        avr.scl_hz = scl_hz;
+        let mut h = Hull { avr, passes_addr, bss_end };
+        h.set_battery_raw(DEFAULT_BATTERY_RAW);
+        h
+    }
+
+    /// Millivolts on ADC0 that read as `raw` with the 5 V AVcc reference (simavr converts
+    /// `mv * 1023 / 5000`, truncating).
+    pub fn battery_mv(raw: u16) -> u32 {
+        (raw as u32 * 5000).div_ceil(1023)
+    }
+
+    /// Drives ADC0 so the next conversion reads `raw`.
+    pub fn set_battery_raw(&mut self, raw: u16) {
+        self.avr.set_adc_mv(0, Self::battery_mv(raw));
+    }
+
+    /// Main-loop passes started so far (mod 256).
+    pub fn passes(&self) -> u8 {
+        self.avr.peek(self.passes_addr)
+    }
+
+    /// Runs until the main loop has started `n` more passes (so with `n = 2`, a whole pass ran
+    /// after now: frames taken and handled, the tick done, a snapshot installed).
+    pub fn settle(&mut self, n: u8) -> Result<(), I2cError> {
+        let start = self.passes();
+        let limit = self.avr.cycles() + 100 * F_CPU as u64 / 1000;
+        while self.passes().wrapping_sub(start) < n {
+            if self.avr.cycles() > limit {
+                return Err(I2cError::CpuState(-1));
+            }
+            self.avr.run_cycles(16)?;
+        }
+        Ok(())
+    }
+
+    /// Boots the firmware: runs until its clock (Timer1) has started.
+    pub fn boot(&mut self) -> Result<u64, I2cError> {
+        let limit = self.avr.cycles() + 50 * F_CPU as u64 / 1000;
+        loop {
+            if let Some(c) = self.avr.timer1_start() {
+                return Ok(c);
+            }
+            if self.avr.cycles() > limit {
+                return Err(I2cError::CpuState(-2));
+            }
+            self.avr.run_cycles(64)?;
+        }
+    }
+
+    /// The cycle at which the firmware's millisecond clock reads `ms` (Timer1 at clk/1024:
+    /// millisecond `ms` begins at count ⌈ms × 125 / 8⌉).
+    pub fn ms_cycle(&self, ms: u64) -> u64 {
+        let c0 = self.avr.timer1_start().unwrap_or(0);
+        c0 + (ms * 125).div_ceil(8) * 1024
+    }
+
+    /// The firmware's outputs now.
+    pub fn outputs(&self) -> Outputs {
+        let a = &self.avr;
+        let bit = |r: u16, b: u8| a.peek(r) & (1 << b) != 0;
+        let duty = |ocr: u16, tccr: u16, com: u8, port: u16, dir: u8| -> i16 {
+            if !bit(tccr, com) {
+                return 0;
+            }
+            let v = a.peek(ocr) as i16;
+            if bit(port, dir) {
+                v
+            } else {
+                -v
+            }
+        };
+        Outputs {
+            duty: [
+                duty(reg::OCR0A, reg::TCCR0A, 7, reg::PORTD, 7),
+                duty(reg::OCR0B, reg::TCCR0A, 5, reg::PORTD, 4),
+                duty(reg::OCR2A, reg::TCCR2A, 7, reg::PORTB, 4),
+                duty(reg::OCR2B, reg::TCCR2A, 5, reg::PORTD, 2),
+            ],
+            level: [
+                bit(reg::PORTB, 0),
+                bit(reg::PORTB, 1),
+                bit(reg::PORTB, 2),
+                bit(reg::PORTC, 1),
+                bit(reg::PORTC, 2),
+                bit(reg::PORTC, 3),
+            ],
+        }
+    }
+
+    /// The lowest address the stack has reached so far, and the bytes of stack that means.
+    pub fn stack_use(&self) -> (u16, u16) {
+        let low = self.avr.stack_low_water(self.bss_end);
+        (low, 0x8FF - low + 1)
+    }
+
+    /// Write `bytes` to the hull.
+    pub fn write(&mut self, bytes: &[u8]) -> Result<(), I2cError> {
+        self.avr.i2c_write(ADDR, bytes)
+    }
+
+    /// Read `n` bytes.
+    pub fn read(&mut self, n: usize) -> Result<Vec<u8>, I2cError> {
+        self.avr.i2c_read(ADDR, n)
+    }
+
+    /// Write, repeated START, read `n`.
+    pub fn write_read(&mut self, bytes: &[u8], n: usize) -> Result<Vec<u8>, I2cError> {
+        self.avr.i2c_write_read(ADDR, bytes, n)
+    }
+}
