@@ -1,0 +1,157 @@
+//! The driver's public types: its [`Error`] and the spacing clock.
+
+use core::fmt;
+
+/// An error of a [`HullController`](super::HullController) call.
+///
+/// `E` is the bus's own error type. New variants may come with the protocol's extensions,
+/// hence `#[non_exhaustive]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum Error<E> {
+    /// The I2C bus failed (NACK, arbitration loss, …). For a write, some bytes may have
+    /// reached the controller; for a query, nothing returned is used.
+    I2c(E),
+    /// A response's PEC byte did not match (PROTOCOL.md §5): the response is discarded.
+    Pec {
+        /// The PEC the driver computed over the transaction.
+        expected: u8,
+        /// The PEC byte the controller sent.
+        received: u8,
+    },
+    /// An argument out of the protocol's range, or a bus address that is not a 7-bit
+    /// address. Nothing was sent.
+    InvalidInputData,
+    /// Command spacing is on and the previous transaction started less than the minimum
+    /// spacing ago (spec §8: 20 ms). Nothing was sent; retry in `wait_ms` milliseconds, or
+    /// wait first with `wait_for_spacing`. Compare `nb::Error::WouldBlock`.
+    TooSoon {
+        /// Milliseconds until the next transaction may start.
+        wait_ms: u32,
+    },
+}
+
+impl<E: fmt::Debug> fmt::Display for Error<E> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::I2c(e) => write!(f, "I2C bus error: {e:?}"),
+            Error::Pec { expected, received } => write!(
+                f,
+                "PEC mismatch on a response: expected {expected:#04x}, received {received:#04x}"
+            ),
+            Error::InvalidInputData => f.write_str("argument out of range, nothing sent"),
+            Error::TooSoon { wait_ms } => {
+                write!(
+                    f,
+                    "command spacing: next transaction allowed in {wait_ms} ms"
+                )
+            }
+        }
+    }
+}
+
+impl<E: fmt::Debug> core::error::Error for Error<E> {}
+
+/// A millisecond clock for command spacing
+/// ([`HullController::with_spacing`](super::HullController::with_spacing)).
+///
+/// It may wrap at 2³² ms: the driver compares times with wrapping arithmetic. Any
+/// `FnMut() -> u32` closure is a clock (and so is a `&mut` of one).
+pub trait Clock {
+    /// Milliseconds since an arbitrary epoch, wrapping.
+    fn now_ms(&mut self) -> u32;
+}
+
+impl<F: FnMut() -> u32> Clock for F {
+    fn now_ms(&mut self) -> u32 {
+        self()
+    }
+}
+
+mod sealed {
+    pub trait Sealed {}
+}
+
+/// How a driver paces its transactions: [`Unpaced`] or [`Paced`]. Sealed.
+pub trait Pacing: sealed::Sealed {
+    /// Milliseconds until the next transaction may start (0: now).
+    fn wait_ms(&mut self) -> u32;
+
+    /// Starts a transaction now: `Err(wait_ms)` while the minimum spacing has not elapsed
+    /// since the previous start; otherwise records now as the latest start.
+    fn begin(&mut self) -> Result<(), u32>;
+}
+
+/// No command spacing: every call goes to the bus at once. The default.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Unpaced;
+
+impl sealed::Sealed for Unpaced {}
+
+impl Pacing for Unpaced {
+    fn wait_ms(&mut self) -> u32 {
+        0
+    }
+
+    fn begin(&mut self) -> Result<(), u32> {
+        Ok(())
+    }
+}
+
+/// Command spacing on a [`Clock`]: transactions start at least
+/// [`Paced::MIN_SPACING_MS`] apart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Paced<C> {
+    clock: C,
+    last: Option<u32>,
+}
+
+impl<C> Paced<C> {
+    /// The spacing (spec §8: "Avoid sending commands faster than 20ms intervals").
+    pub const MIN_SPACING_MS: u32 = 20;
+
+    pub(crate) const fn new(clock: C) -> Paced<C> {
+        Paced { clock, last: None }
+    }
+
+    /// The clock.
+    pub fn clock(&self) -> &C {
+        &self.clock
+    }
+
+    /// Hands the clock back.
+    pub fn into_clock(self) -> C {
+        self.clock
+    }
+}
+
+impl<C: Clock> Paced<C> {
+    fn remaining(&self, now: u32) -> u32 {
+        match self.last {
+            None => 0,
+            Some(last) => Self::MIN_SPACING_MS.saturating_sub(now.wrapping_sub(last)),
+        }
+    }
+}
+
+impl<C> sealed::Sealed for Paced<C> {}
+
+impl<C: Clock> Pacing for Paced<C> {
+    fn wait_ms(&mut self) -> u32 {
+        let now = self.clock.now_ms();
+        self.remaining(now)
+    }
+
+    fn begin(&mut self) -> Result<(), u32> {
+        let now = self.clock.now_ms();
+        match self.remaining(now) {
+            0 => {
+                self.last = Some(now);
+                Ok(())
+            }
+            wait => Err(wait),
+        }
+    }
+}
