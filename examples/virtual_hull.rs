@@ -1,1 +1,124 @@
-fn main() {}
+//! # The virtual hull: the hull controller on the host, with no hardware
+//!
+//! Runs `hull_controller::Hull` on simulated hardware (`SimBoard`: motor duties and output
+//! levels recorded, battery ADC, position and GPS settable, watchdog feeds counted) and a
+//! simulated millisecond clock, and plays a bus script: the bytes a master (the Raspberry Pi)
+//! would put on the I2C bus, and what it would read back.
+//!
+//! ```text
+//! cargo run --example virtual_hull -- examples/scripts/spec_python.hull
+//! cargo run --example virtual_hull -- examples/scripts/spec_arduino.hull | diff - examples/scripts/spec_arduino.expected
+//! ```
+//!
+//! (`-` reads the script from stdin.) No wiring: everything is simulated.
+//!
+//! Shipped scripts, each commented with the answers PROTOCOL.md implies and paired with a
+//! hand-written `.expected` file that `tests/virtual_hull.rs` compares against:
+//! `spec_python.hull` (spec §7.1), `spec_arduino.hull` (spec §7.2, ramp and mix),
+//! `estop.hull`, `voltage_fault.hull`, `blink.hull`, `errors.hull` (rejected frames, the
+//! ERROR bit, PEC) and `clock_wrap.hull` (every deadline across the `u32` wrap).
+//!
+//! ## Script language
+//!
+//! One command per line; `#` starts a comment (also after a command); bytes in hex without
+//! `0x` (one or two digits), counts and numbers in decimal.
+//!
+//! | line | meaning |
+//! |---|---|
+//! | `run_ms N` | advance the clock by N ms, calling `hull.tick(now)` every 1 ms |
+//! | `w B0 B1 …` | one write transaction: START, address+W, the bytes, STOP; `w` alone is an address-only probe |
+//! | `r N` | one read transaction of N bytes (1–255); prints `< b0 b1 …` |
+//! | `wr B0 … N` | write the bytes, repeated START, read N bytes, STOP; prints like `r` |
+//! | `set battery_raw N` | the battery ADC reads N (0–1023) from now on |
+//! | `set position X Y` | the position source reports X, Y (i16) |
+//! | `set gps LAT LON ALT FIX SATS` | the GPS reports these in 0xE3's units: i16 0.01°, i16 0.01°, i16 m, fix 0–2, satellites |
+//! | `set clock_ms N` | set the simulated clock, e.g. just before the `u32` wrap |
+//! | `outputs` | prints `outputs left=S right=S rotate=S elevate=S laser=B ir=B cannon=B front=B rear=B relay=B` |
+//! | `## text` | prints the line as it is (labels in expected-output files) |
+//!
+//! In `outputs`, S is the signed PWM duty (−255…255) the board was last driven at and B the
+//! level (0/1) of each switched output now. Reads print two lowercase hex digits a byte,
+//! separated by single spaces.
+//!
+//! ## Simulated time and the board's defaults
+//!
+//! The clock starts at 0 ms. The hull powers on at the first line that is not a `set` (or a
+//! comment): it runs `tick(now)` once there, which takes the first battery sample, so a
+//! script that starts with a bus command sees the hull at 0 ms just after power-on. `set`
+//! lines before that configure the board before power-on: `set clock_ms` first makes the hull
+//! power on at that time, `set battery_raw` first changes the first sample. Later, `set
+//! clock_ms` makes the hull see a jump of its clock: forward, a main loop stalled that long
+//! (from 500 ms on, the watchdog supervisor withholds every further feed, as it would before
+//! a hardware watchdog reset); by 2³¹ ms or more, time going back.
+//!
+//! The battery ADC reads 443 by default: 443 / 1023 × 5 V × (100 kΩ + 22 kΩ) / 22 kΩ =
+//! 12.01 V with the spec's divider (§6.2), a healthy battery at the nominal 12.0 V of the
+//! battery compensation. There is no position source (0xE1 reports 0, 0) and no GPS receiver
+//! (0xE3: no fix) until a `set` gives one; the controller reads both sources at every tick.
+//!
+//! ## Output and exit status
+//!
+//! Stdout holds only `< …` lines, `outputs …` lines and `#` lines, so a run can be diffed
+//! against an expected-output file (see `examples/scripts/*.expected`). A summary goes to
+//! stderr. The whole script is checked before it runs: a bad line is reported on stderr with
+//! its line number, and the exit status is 2 (also for bad usage); 1 if the script cannot be
+//! read.
+
+// Shared with tests/virtual_hull.rs, which use more of their API than `main` does.
+#[allow(dead_code)]
+#[path = "virtual_hull/script.rs"]
+mod script;
+#[allow(dead_code)]
+#[path = "virtual_hull/sim.rs"]
+mod sim;
+
+use std::io::{self, BufWriter, Read, Write};
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [path] = args.as_slice() else {
+        eprintln!("usage: virtual_hull SCRIPT   (a bus script; `-` for stdin)");
+        return ExitCode::from(2);
+    };
+    let text = if path == "-" {
+        let mut s = String::new();
+        io::stdin().read_to_string(&mut s).map(|_| s)
+    } else {
+        std::fs::read_to_string(path)
+    };
+    let text = match text {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("virtual_hull: cannot read {path}: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let stdout = io::stdout();
+    let mut out = BufWriter::new(stdout.lock());
+    let result = script::run(&text, &mut out);
+    let flushed = out.flush();
+    match result {
+        Ok(sim) => {
+            if let Err(e) = flushed {
+                eprintln!("virtual_hull: cannot write output: {e}");
+                return ExitCode::from(1);
+            }
+            let c = sim.hull().controller().counters();
+            eprintln!(
+                "# virtual_hull: {path}: done at t={} ms; {} frames obeyed, rejected {:?} \
+                 (unknown, length, range, PEC); watchdog fed {} times; {} battery samples",
+                sim.now(),
+                c.frames,
+                c.rejected,
+                sim.board().feeds,
+                sim.board().samples,
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("virtual_hull: {path}: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

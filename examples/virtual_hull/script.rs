@@ -1,0 +1,391 @@
+//! The bus-script interpreter of the virtual hull.
+//!
+//! [`parse`] checks a whole script first (a bad line is a [`ScriptError`] naming its line
+//! number, and nothing runs); [`run`] then plays it on a [`Sim`]: a `hull_controller::Hull`
+//! on a [`SimBoard`] with a simulated millisecond clock. The language is described in
+//! `examples/virtual_hull.rs`.
+//!
+//! Tests include this file (and its sibling `sim.rs`) with `#[path]`, so it refers to the
+//! board as `super::sim`.
+
+use std::fmt;
+use std::io::{self, Write};
+
+use hull_controller::hw::ResetCause;
+use hull_controller::target::{BusEvent, Direction};
+use hull_controller::wire::response::{FixType, Gps, Position};
+use hull_controller::{Config, Hull, Instant};
+
+use super::sim::SimBoard;
+
+/// A bad script line, or output that could not be written.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ScriptError {
+    /// 1-based line number.
+    pub line: usize,
+    /// What is wrong with it.
+    pub msg: String,
+}
+
+impl fmt::Display for ScriptError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "line {}: {}", self.line, self.msg)
+    }
+}
+
+impl std::error::Error for ScriptError {}
+
+/// One parsed script line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Cmd {
+    /// `## text`: echoed to the output as it is (a label for the expected-output file).
+    Echo(String),
+    /// `run_ms N`.
+    RunMs(u32),
+    /// `w B…`: one write transaction (no bytes: an address-only probe).
+    Write(Vec<u8>),
+    /// `r N`: one read transaction of N bytes.
+    Read(usize),
+    /// `wr B… N`: write, repeated START, read N bytes, STOP.
+    WriteRead(Vec<u8>, usize),
+    /// `set battery_raw N`.
+    BatteryRaw(u16),
+    /// `set position X Y`.
+    Position(i16, i16),
+    /// `set gps LAT LON ALT FIX SATS`.
+    Gps(Gps),
+    /// `set clock_ms N`.
+    ClockMs(u32),
+    /// `outputs`.
+    Outputs,
+}
+
+impl Cmd {
+    /// True for the `set` commands: before the hull powers on they configure the board.
+    pub fn is_set(&self) -> bool {
+        matches!(
+            self,
+            Cmd::BatteryRaw(_) | Cmd::Position(..) | Cmd::Gps(_) | Cmd::ClockMs(_)
+        )
+    }
+}
+
+/// The longest read one line may ask for.
+pub const MAX_READ: usize = 255;
+
+fn hex_byte(tok: &str) -> Result<u8, String> {
+    if (1..=2).contains(&tok.len()) && tok.bytes().all(|b| b.is_ascii_hexdigit()) {
+        u8::from_str_radix(tok, 16).map_err(|e| e.to_string())
+    } else {
+        Err(format!(
+            "bad byte `{tok}`: one or two hex digits, without 0x"
+        ))
+    }
+}
+
+fn decimal<T: std::str::FromStr>(tok: &str, what: &str) -> Result<T, String> {
+    let digits = tok.strip_prefix('-').unwrap_or(tok);
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(format!("bad {what} `{tok}`: a decimal number"));
+    }
+    tok.parse::<T>()
+        .map_err(|_| format!("{what} `{tok}` out of range"))
+}
+
+fn count(tok: &str) -> Result<usize, String> {
+    let n: usize = decimal(tok, "byte count")?;
+    if (1..=MAX_READ).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!("byte count {n} outside 1-{MAX_READ}"))
+    }
+}
+
+fn arity(args: &[&str], n: usize, usage: &str) -> Result<(), String> {
+    if args.len() == n {
+        Ok(())
+    } else {
+        Err(format!("usage: {usage}"))
+    }
+}
+
+/// Parses one line: `Ok(None)` for a blank or comment-only line.
+pub fn parse_line(line: &str) -> Result<Option<Cmd>, String> {
+    let trimmed = line.trim();
+    if trimmed.starts_with("##") {
+        return Ok(Some(Cmd::Echo(trimmed.to_string())));
+    }
+    let code = match trimmed.find('#') {
+        Some(i) => &trimmed[..i],
+        None => trimmed,
+    };
+    let mut toks = code.split_whitespace();
+    let Some(op) = toks.next() else {
+        return Ok(None);
+    };
+    let args: Vec<&str> = toks.collect();
+    let cmd = match op {
+        "run_ms" => {
+            arity(&args, 1, "run_ms N")?;
+            Cmd::RunMs(decimal(args[0], "duration")?)
+        }
+        "w" => Cmd::Write(args.iter().map(|t| hex_byte(t)).collect::<Result<_, _>>()?),
+        "r" => {
+            arity(&args, 1, "r N")?;
+            Cmd::Read(count(args[0])?)
+        }
+        "wr" => {
+            let Some((n, bytes)) = args.split_last().filter(|(_, b)| !b.is_empty()) else {
+                return Err("usage: wr B0 [B1 ...] N (at least one byte, then a count)".into());
+            };
+            let bytes = bytes
+                .iter()
+                .map(|t| hex_byte(t))
+                .collect::<Result<_, _>>()?;
+            Cmd::WriteRead(bytes, count(n)?)
+        }
+        "outputs" => {
+            arity(&args, 0, "outputs")?;
+            Cmd::Outputs
+        }
+        "set" => parse_set(&args)?,
+        other => return Err(format!("unknown command `{other}`")),
+    };
+    Ok(Some(cmd))
+}
+
+fn parse_set(args: &[&str]) -> Result<Cmd, String> {
+    let Some((what, rest)) = args.split_first() else {
+        return Err("usage: set battery_raw|position|gps|clock_ms ...".into());
+    };
+    match *what {
+        "battery_raw" => {
+            arity(rest, 1, "set battery_raw N (0-1023)")?;
+            let n: u16 = decimal(rest[0], "battery_raw")?;
+            if n > 1023 {
+                return Err(format!("battery_raw {n} outside 0-1023"));
+            }
+            Ok(Cmd::BatteryRaw(n))
+        }
+        "position" => {
+            arity(rest, 2, "set position X Y (i16)")?;
+            Ok(Cmd::Position(
+                decimal(rest[0], "X")?,
+                decimal(rest[1], "Y")?,
+            ))
+        }
+        "gps" => {
+            arity(
+                rest,
+                5,
+                "set gps LAT LON ALT FIX SATS (0.01 deg, 0.01 deg, m, 0-2, count)",
+            )?;
+            let fix: u8 = decimal(rest[3], "FIX")?;
+            if fix > 2 {
+                return Err(format!("FIX {fix} outside 0-2"));
+            }
+            Ok(Cmd::Gps(Gps {
+                lat_centideg: decimal(rest[0], "LAT")?,
+                lon_centideg: decimal(rest[1], "LON")?,
+                alt_m: decimal(rest[2], "ALT")?,
+                fix: FixType::from(fix),
+                satellites: decimal(rest[4], "SATS")?,
+            }))
+        }
+        "clock_ms" => {
+            arity(rest, 1, "set clock_ms N")?;
+            Ok(Cmd::ClockMs(decimal(rest[0], "clock_ms")?))
+        }
+        other => Err(format!("unknown setting `{other}`")),
+    }
+}
+
+/// Parses a whole script into numbered commands; the first bad line is the error.
+pub fn parse(script: &str) -> Result<Vec<(usize, Cmd)>, ScriptError> {
+    let mut out = Vec::new();
+    for (i, line) in script.lines().enumerate() {
+        match parse_line(line) {
+            Ok(Some(cmd)) => out.push((i + 1, cmd)),
+            Ok(None) => {}
+            Err(msg) => return Err(ScriptError { line: i + 1, msg }),
+        }
+    }
+    Ok(out)
+}
+
+/// The hull on simulated hardware with a simulated clock.
+///
+/// The hull powers on (its first `tick`, which takes the first battery sample) at the first
+/// command that is not a `set`, at the clock then: 0 unless `set clock_ms` came first.
+#[derive(Debug)]
+pub struct Sim {
+    hull: Hull<SimBoard>,
+    now: u32,
+    booted: bool,
+}
+
+impl Default for Sim {
+    fn default() -> Self {
+        Sim::new()
+    }
+}
+
+impl Sim {
+    /// A hull with the default configuration on a fresh [`SimBoard`], not yet powered on.
+    pub fn new() -> Sim {
+        Sim::with_board(SimBoard::new())
+    }
+
+    /// A hull on this board, not yet powered on.
+    pub fn with_board(board: SimBoard) -> Sim {
+        let hull = Hull::new(Config::DEFAULT, ResetCause::PowerOn, board)
+            .expect("the default configuration is valid");
+        Sim {
+            hull,
+            now: 0,
+            booted: false,
+        }
+    }
+
+    /// The simulated clock in ms (wrapping).
+    pub fn now(&self) -> u32 {
+        self.now
+    }
+
+    /// True once the hull has powered on.
+    pub fn booted(&self) -> bool {
+        self.booted
+    }
+
+    /// The hull.
+    pub fn hull(&self) -> &Hull<SimBoard> {
+        &self.hull
+    }
+
+    /// The simulated board.
+    pub fn board(&self) -> &SimBoard {
+        self.hull.hw()
+    }
+
+    /// The simulated board, to change its inputs.
+    pub fn board_mut(&mut self) -> &mut SimBoard {
+        self.hull.hw_mut()
+    }
+
+    fn instant(&self) -> Instant {
+        Instant::from_millis(self.now)
+    }
+
+    /// Powers the hull on now (its first tick), unless it already is.
+    pub fn boot(&mut self) {
+        if !self.booted {
+            self.booted = true;
+            self.hull.tick(self.instant());
+        }
+    }
+
+    /// Sets the clock. After power-on the hull sees a jump: forward, a stall of the main
+    /// loop; by 2³¹ ms or more, time going back (deadlines compare wrapping).
+    pub fn set_clock(&mut self, ms: u32) {
+        self.now = ms;
+    }
+
+    /// Advances the clock by `ms`, one tick per millisecond.
+    pub fn run_ms(&mut self, ms: u32) {
+        self.boot();
+        for _ in 0..ms {
+            self.now = self.now.wrapping_add(1);
+            self.hull.tick(self.instant());
+        }
+    }
+
+    fn bus(&mut self, event: BusEvent) -> Option<u8> {
+        let now = self.instant();
+        self.hull.bus(now, event)
+    }
+
+    /// One write transaction.
+    pub fn write(&mut self, bytes: &[u8]) {
+        self.boot();
+        self.bus(BusEvent::Start(Direction::Write));
+        for &b in bytes {
+            self.bus(BusEvent::Write(b));
+        }
+        self.bus(BusEvent::Stop);
+    }
+
+    fn read_bytes(&mut self, n: usize) -> Vec<u8> {
+        self.bus(BusEvent::Start(Direction::Read));
+        let out = (0..n)
+            .map(|_| self.bus(BusEvent::Read).unwrap_or(0))
+            .collect();
+        self.bus(BusEvent::Stop);
+        out
+    }
+
+    /// One read transaction of `n` bytes.
+    pub fn read(&mut self, n: usize) -> Vec<u8> {
+        self.boot();
+        self.read_bytes(n)
+    }
+
+    /// Write, repeated START, read `n` bytes, STOP.
+    pub fn write_read(&mut self, bytes: &[u8], n: usize) -> Vec<u8> {
+        self.boot();
+        self.bus(BusEvent::Start(Direction::Write));
+        for &b in bytes {
+            self.bus(BusEvent::Write(b));
+        }
+        self.read_bytes(n)
+    }
+
+    /// Runs one command, printing what it prints to `out`.
+    pub fn exec(&mut self, cmd: &Cmd, out: &mut dyn Write) -> io::Result<()> {
+        if !cmd.is_set() && !matches!(cmd, Cmd::Echo(_)) {
+            self.boot();
+        }
+        match cmd {
+            Cmd::Echo(text) => writeln!(out, "{text}")?,
+            Cmd::RunMs(n) => self.run_ms(*n),
+            Cmd::Write(bytes) => self.write(bytes),
+            Cmd::Read(n) => {
+                let got = self.read(*n);
+                writeln!(out, "{}", format_read(&got))?;
+            }
+            Cmd::WriteRead(bytes, n) => {
+                let got = self.write_read(bytes, *n);
+                writeln!(out, "{}", format_read(&got))?;
+            }
+            Cmd::BatteryRaw(n) => self.board_mut().battery_raw = *n,
+            Cmd::Position(x, y) => self.board_mut().position = Some(Position { x: *x, y: *y }),
+            Cmd::Gps(g) => self.board_mut().gps = Some(*g),
+            Cmd::ClockMs(ms) => self.set_clock(*ms),
+            Cmd::Outputs => writeln!(out, "{}", self.board().outputs_line())?,
+        }
+        Ok(())
+    }
+}
+
+/// `< b0 b1 …`: two lowercase hex digits each, single spaces.
+pub fn format_read(bytes: &[u8]) -> String {
+    let mut s = String::from("<");
+    for b in bytes {
+        s.push_str(&format!(" {b:02x}"));
+    }
+    s
+}
+
+/// Parses `script` and plays it on a fresh [`Sim`], writing to `out`. Returns the simulation
+/// for inspection. A bad line is an error before anything runs.
+pub fn run(script: &str, out: &mut impl Write) -> Result<Sim, ScriptError> {
+    let cmds = parse(script)?;
+    let mut sim = Sim::new();
+    for (line, cmd) in &cmds {
+        sim.exec(cmd, out).map_err(|e| ScriptError {
+            line: *line,
+            msg: format!("cannot write output: {e}"),
+        })?;
+    }
+    sim.boot();
+    Ok(sim)
+}

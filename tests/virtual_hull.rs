@@ -1,0 +1,385 @@
+//! The virtual hull's script interpreter: every shipped script against its expected output
+//! (written by hand from PROTOCOL.md), bad lines, the clock, and protocol invariants played
+//! through scripts.
+
+#[allow(dead_code)]
+#[path = "../examples/virtual_hull/sim.rs"]
+mod sim;
+
+#[allow(dead_code)]
+#[path = "../examples/virtual_hull/script.rs"]
+mod script;
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{pec, status};
+use script::{run, Sim};
+
+fn scripts_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scripts")
+}
+
+/// Runs a script, returning stdout; panics with the error of a bad line.
+#[track_caller]
+fn play(script: &str) -> String {
+    let mut out = Vec::new();
+    if let Err(e) = run(script, &mut out) {
+        panic!("script failed: {e}");
+    }
+    String::from_utf8(out).unwrap()
+}
+
+/// The `< …` lines of a run, without the prefix.
+#[track_caller]
+fn reads(script: &str) -> Vec<String> {
+    play(script)
+        .lines()
+        .filter_map(|l| l.strip_prefix("< ").map(str::to_string))
+        .collect()
+}
+
+/// The `outputs …` lines of a run.
+#[track_caller]
+fn outputs(script: &str) -> Vec<String> {
+    play(script)
+        .lines()
+        .filter(|l| l.starts_with("outputs "))
+        .map(str::to_string)
+        .collect()
+}
+
+const SHIPPED: [&str; 7] = [
+    "spec_python",
+    "spec_arduino",
+    "estop",
+    "voltage_fault",
+    "blink",
+    "errors",
+    "clock_wrap",
+];
+
+#[test]
+fn every_shipped_script_matches_its_expected_output() {
+    let dir = scripts_dir();
+    let mut on_disk: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.unwrap().path();
+            (p.extension()? == "hull").then(|| p.file_stem()?.to_str().map(str::to_string))?
+        })
+        .collect();
+    on_disk.sort();
+    let mut listed: Vec<String> = SHIPPED.iter().map(|s| s.to_string()).collect();
+    listed.sort();
+    assert_eq!(
+        on_disk, listed,
+        "every script under examples/scripts is checked"
+    );
+    for name in SHIPPED {
+        let script = std::fs::read_to_string(dir.join(format!("{name}.hull"))).unwrap();
+        let expected = std::fs::read_to_string(dir.join(format!("{name}.expected"))).unwrap();
+        let got = play(&script);
+        for line in got.lines() {
+            assert!(
+                line.starts_with("< ") || line.starts_with("outputs ") || line.starts_with('#'),
+                "{name}: stdout line {line:?} is neither a read, outputs nor a comment"
+            );
+        }
+        if got != expected {
+            let first = got
+                .lines()
+                .zip(expected.lines())
+                .position(|(g, e)| g != e)
+                .unwrap_or(got.lines().count().min(expected.lines().count()));
+            panic!(
+                "{name}.hull differs from {name}.expected at output line {}:\n  got:      {:?}\n  expected: {:?}",
+                first + 1,
+                got.lines().nth(first),
+                expected.lines().nth(first),
+            );
+        }
+    }
+}
+
+#[test]
+fn output_format() {
+    assert_eq!(script::format_read(&[0x0A, 0xFF, 0x00]), "< 0a ff 00");
+    let out = play("## a label # kept as it is\nw F0 # a comment\nr 1\noutputs");
+    assert_eq!(
+        out,
+        "## a label # kept as it is\n< 21\n\
+         outputs left=0 right=0 rotate=0 elevate=0 laser=0 ir=0 cannon=0 front=0 rear=0 relay=1\n"
+    );
+    // Hex in either case, one or two digits.
+    assert_eq!(reads("w e0\nw 0\nr 5\nw f0\nr 1"), ["b1 04 00 01 00", "21"]);
+}
+
+#[track_caller]
+fn bad(script: &str, line: usize, needle: &str) {
+    let mut out = Vec::new();
+    match run(script, &mut out) {
+        Ok(_) => panic!("{script:?} ran; expected an error on line {line}"),
+        Err(e) => {
+            assert_eq!(e.line, line, "{script:?}: {e}");
+            assert!(
+                e.msg.contains(needle),
+                "{script:?}: {:?} lacks {needle:?}",
+                e.msg
+            );
+        }
+    }
+    assert!(
+        out.is_empty(),
+        "{script:?}: nothing runs before a bad line is reported"
+    );
+}
+
+#[test]
+fn bad_lines_name_their_line_number() {
+    bad("frobnicate", 1, "unknown command");
+    bad("# comment\n\nw 20 96\nw 0x20", 4, "hex");
+    bad("w 20 960", 1, "hex");
+    bad("w 2g", 1, "hex");
+    bad("r", 1, "usage");
+    bad("r 0", 1, "count");
+    bad("r 256", 1, "count");
+    bad("r ff", 1, "decimal");
+    bad("r 1 2", 1, "usage");
+    bad("wr 5", 1, "usage");
+    bad("wr", 1, "usage");
+    bad("wr E0 0x5", 1, "decimal");
+    bad("run_ms", 1, "usage");
+    bad("run_ms -5", 1, "range");
+    bad("run_ms 1.5", 1, "decimal");
+    bad("run_ms 4294967296", 1, "range");
+    bad("outputs now", 1, "usage");
+    bad("set", 1, "usage");
+    bad("set volume 3", 1, "unknown setting");
+    bad("set battery_raw", 1, "usage");
+    bad("set battery_raw 1024", 1, "1024");
+    bad("set battery_raw -1", 1, "range");
+    bad("set position 1", 1, "usage");
+    bad("set position 40000 0", 1, "range");
+    bad("set gps 1 2 3 3 4", 1, "FIX");
+    bad("set gps 1 2 3 2 256", 1, "range");
+    bad("set clock_ms", 1, "usage");
+    bad("set clock_ms 4294967296", 1, "range");
+    bad(
+        "w 20 96   # fine\nrun_ms 20 # fine\n  r 1 # fine\nw 20 96 # x\nr 1 5",
+        5,
+        "usage",
+    );
+    // Edges that are fine.
+    play("set battery_raw 1023\nset battery_raw 0\nset position -32768 32767\nset gps -1 -2 -3 0 255\nr 255\nrun_ms 0\nw");
+}
+
+#[test]
+fn defaults_and_power_on() {
+    // Healthy battery by default: 443 → 12.01 V; the hull is up at t=0.
+    let sim = run("", &mut Vec::new()).unwrap();
+    assert_eq!(sim.board().battery_raw, sim::DEFAULT_BATTERY_RAW);
+    assert_eq!(sim.board().battery_raw, 443);
+    assert_eq!(sim.now(), 0);
+    assert_eq!(
+        sim.board().samples,
+        1,
+        "the power-on tick took the first battery sample"
+    );
+    assert_eq!(reads("wr E0 5\nwr F0 1"), ["b1 04 00 01 00", "21"]);
+    // `set` before any other line configures the board before power-on: a flat battery's
+    // first sample is a voltage fault at t=0 (200 → 5.42 V < 6.00 V).
+    assert_eq!(
+        reads("set battery_raw 200\nwr F0 1\nwr E0 5"),
+        ["c0", "1e 02 00 00 02"]
+    );
+    // After power-on, a `set battery_raw` waits for the next check (t=2000).
+    assert_eq!(
+        reads("w\nset battery_raw 201\nrun_ms 1999\nwr E0 5\nrun_ms 1\nwr E0 5"),
+        ["b1 04 00 01 00", "69 03 00 01 00"],
+        "201 → 5.45 V (545 cV); (1201 + 545) / 2 = 873 cV, no fault"
+    );
+}
+
+#[test]
+fn watchdog_is_fed_every_tick() {
+    let sim = run("run_ms 1000", &mut Vec::new()).unwrap();
+    assert_eq!(sim.board().feeds, 1001, "power-on tick + 1000");
+}
+
+#[test]
+fn position_and_gps_sources() {
+    let out = reads(
+        "wr E1 4\nwr E3 8\n\
+         set position -2 300\nset gps 5152 -12 35 2 9\nrun_ms 20\n\
+         wr E1 4\nwr E3 8\nwr EF 16",
+    );
+    assert_eq!(
+        out,
+        [
+            "00 00 00 00",
+            "00 00 00 00 00 00 00 00",
+            "fe ff 2c 01",
+            "20 14 f4 ff 23 00 02 09",
+            "21 b1 04 00 fe ff 2c 01 00 00 00 00 02 09 00 00",
+        ]
+    );
+}
+
+#[test]
+fn clock_across_the_wrap() {
+    // Power-on 10 ms before the wrap; every deadline lies across it.
+    let mut sim = Sim::new();
+    sim.set_clock(u32::MAX - 9);
+    sim.write(&[0x32, 30]); // fire 30 ms: on until t=20 (wrapped)
+    sim.write(&[0x20, 200]); // move 100 %
+    sim.write(&[0x41, 2]); // rear blink
+    assert_eq!(sim.now(), u32::MAX - 9);
+    let mut cannon_off_at = None;
+    let mut rear = vec![];
+    for _ in 0..3000 {
+        sim.run_ms(1);
+        if cannon_off_at.is_none() && !sim.board().levels[2] {
+            cannon_off_at = Some(sim.now());
+        }
+        rear.push(sim.board().levels[4]);
+    }
+    assert_eq!(cannon_off_at, Some(20), "30 ms after 2^32 - 10");
+    assert_eq!(sim.now(), 2990);
+    // Blink toggles every 500 ms from power-on: off from +500 = t=490, on from t=990 …
+    let toggles: Vec<u32> = (1..rear.len())
+        .filter(|&i| rear[i] != rear[i - 1])
+        .map(|i| (u32::MAX - 9).wrapping_add(i as u32 + 1))
+        .collect();
+    assert_eq!(toggles, [490, 990, 1490, 1990, 2490, 2990]);
+    assert_eq!(sim.board().duty[0], 255);
+    // Battery checks at power-on and +2000 (t=1990): two samples.
+    assert_eq!(sim.board().samples, 2);
+    // Cooldown from the pulse end (t=20) to t=2020.
+    let ready = reads("set clock_ms 4294967286\nw 32 1e\nrun_ms 2029\nwr E2 1\nrun_ms 1\nwr E2 1");
+    assert_eq!(ready, ["00", "01"], "ready at 20 + 2000 = 2020");
+}
+
+#[test]
+fn clock_jump_after_power_on_is_a_stall() {
+    // Fire at t=0, then the clock jumps to 10 s: the next tick finds the pulse and its
+    // cooldown over, and the supervisor stops feeding the watchdog (the loop stalled).
+    let mut sim = Sim::new();
+    sim.run_ms(10);
+    sim.write(&[0x32, 200]);
+    assert!(sim.board().levels[2]);
+    let fed = sim.board().feeds;
+    sim.set_clock(10_000);
+    sim.run_ms(1);
+    assert!(!sim.board().levels[2]);
+    assert_eq!(sim.write_read(&[0xE2], 1), [1]);
+    sim.run_ms(100);
+    assert_eq!(sim.board().feeds, fed, "no feed after a stall");
+    assert!(sim.hull().controller().stalled());
+}
+
+#[test]
+fn queries_work_in_estop() {
+    let setup =
+        "set position 7 -1\nset gps 100 200 300 1 4\nw 20 c8\nw 30 01\nrun_ms 100\nw ff 00\n";
+    let got = reads(&format!(
+        "{setup}wr F0 1\nwr E0 5\nwr E1 4\nwr E2 1\nwr E3 8\nwr EF 16\nw E0\nr 5\nw 00\nr 5"
+    ));
+    assert_eq!(
+        got,
+        [
+            "80",
+            "b1 04 00 00 00",
+            "07 00 ff ff",
+            "00",
+            "64 00 c8 00 2c 01 01 04",
+            "80 b1 04 00 07 00 ff ff 00 00 00 00 01 04 00 00",
+            "b1 04 00 00 00",
+            "b1 04 00 00 00",
+        ]
+    );
+    // And the motors stay at 0 in E-stop, through resume, until a new command.
+    let outs = outputs(&format!("{setup}outputs\nw 20 c8\nrun_ms 100\nw ff 01\nrun_ms 100\noutputs\nw 20 96\nrun_ms 80\noutputs"));
+    let zero = "outputs left=0 right=0 rotate=0 elevate=0 laser=0 ir=0 cannon=0 front=0 rear=0";
+    assert_eq!(outs[0], format!("{zero} relay=0"));
+    assert_eq!(outs[1], format!("{zero} relay=1"));
+    assert_eq!(
+        outs[2],
+        "outputs left=51 right=51 rotate=0 elevate=0 laser=0 ir=0 cannon=0 front=0 rear=0 relay=1"
+    );
+}
+
+#[test]
+fn a_rejected_frame_never_stops_later_valid_ones() {
+    let rejected: &[&str] = &[
+        "99",
+        "99 00",
+        "77 34 56",
+        "20",
+        "20 c9",
+        "20 ff",
+        "20 96 00 00",
+        "20 96 00 00 00 00 00 00 00 00",
+        "21 c9",
+        "10 c9",
+        "11 ff",
+        "30 02",
+        "31 ff",
+        "40 03",
+        "41 09",
+        "ff 02",
+        "ff",
+        "00 00",
+        "e0 01 02 03",
+        "f0 00 00",
+        "20 96 00", // wrong PEC
+        "32",
+    ];
+    for frame in rejected {
+        let script =
+            format!("w {frame}\nwr F0 1\nwr F0 1\nw 30 01\nw 20 96\nrun_ms 80\noutputs\nwr F0 1");
+        let out = play(&script);
+        assert_eq!(
+            out,
+            "< 61\n< 21\n\
+             outputs left=51 right=51 rotate=0 elevate=0 laser=1 ir=0 cannon=0 front=0 rear=0 relay=1\n\
+             < 23\n",
+            "after `w {frame}`"
+        );
+    }
+    // Many bad frames in a row, then a valid one.
+    let mut script: String = (0..200)
+        // 0x80-0xDF: no code of the protocol or of its extensions (README).
+        .map(|i| format!("w {:02x} {:02x}\n", 0x80 + (i % 0x60), (i * 37) % 256))
+        .collect();
+    script.push_str("wr F0 1\nw 31 01\nwr F0 1\noutputs\n");
+    assert_eq!(
+        play(&script),
+        "< 61\n< 25\noutputs left=0 right=0 rotate=0 elevate=0 laser=0 ir=1 cannon=0 front=0 rear=0 relay=1\n"
+    );
+}
+
+#[test]
+fn pec_on_reads() {
+    // A combined read's PEC covers address+W, the code, address+R and the response.
+    let got = reads("wr E0 7\nwr F0 2\nr 3");
+    let battery = [0xB1, 0x04, 0, 1, 0];
+    let mut covered = vec![common::ADDR_W, 0xE0, common::ADDR_R];
+    covered.extend_from_slice(&battery);
+    assert_eq!(
+        got[0],
+        format!("b1 04 00 01 00 {:02x} 00", pec(&covered)),
+        "then 0x00"
+    );
+    let s = status::CANNON_READY | status::BATTERY_RELAY;
+    assert_eq!(
+        got[1],
+        format!("21 {:02x}", pec(&[common::ADDR_W, 0xF0, common::ADDR_R, s]))
+    );
+    assert_eq!(got[2], format!("21 {:02x} 00", pec(&[common::ADDR_R, s])));
+    // A write with its PEC is obeyed.
+    let frame = [common::ADDR_W, 0x30, 0x01];
+    let ok = format!("w 30 01 {:02x}\nwr F0 1", pec(&frame));
+    assert_eq!(reads(&ok), ["23"]);
+}
