@@ -8,15 +8,15 @@
 
 use crate::wire::Percent;
 
-/// Quotient and remainder of `n / d` by shift-and-subtract; `(u32::MAX, 0)` when `d` is 0.
+/// Quotient and remainder of `n / d` by shift-and-subtract; `(u32::MAX, 0)` when `d` is 0 or
+/// above 2³¹ (no caller comes near).
 ///
 /// Small on an 8-bit MCU, where the compiler's `u32` division costs about 1.1 KB of flash.
-pub const fn div_rem(n: u32, d: u16) -> (u32, u16) {
-    if d == 0 {
+pub const fn div_rem(n: u32, d: u32) -> (u32, u32) {
+    if d == 0 || d > 1 << 31 {
         return (u32::MAX, 0);
     }
-    let d = d as u32;
-    // r < 2d < 2^17 throughout.
+    // r < d ≤ 2^31 before each shift, so r << 1 fits.
     let mut q: u32 = 0;
     let mut r: u32 = 0;
     let mut i = 32;
@@ -28,13 +28,13 @@ pub const fn div_rem(n: u32, d: u16) -> (u32, u16) {
             q |= 1 << i;
         }
     }
-    (q, r as u16)
+    (q, r)
 }
 
 /// Rounded `n / d` (half up), computed without overflow; `u32::MAX` when `d` is 0.
 pub const fn div_round(n: u32, d: u16) -> u32 {
-    let (q, r) = div_rem(n, d);
-    if d != 0 && r as u32 * 2 >= d as u32 && q < u32::MAX {
+    let (q, r) = div_rem(n, d as u32);
+    if d != 0 && r * 2 >= d as u32 && q < u32::MAX {
         q + 1
     } else {
         q
@@ -73,35 +73,42 @@ pub const fn deadband(speed: Percent, threshold: u8) -> Percent {
     }
 }
 
-/// Battery compensation factor nominal / measured, in 1/256, clamped to 0.8…1.3.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+/// Battery compensation factor nominal / measured, clamped to 0.8…1.3, kept as an exact
+/// fraction so the duty below is exact.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub struct Compensation(u16);
+pub struct Compensation {
+    num: u16,
+    den: u16,
+}
 
 impl Compensation {
-    /// 0.8 in 1/256, rounded up so the factor never goes below 0.8.
-    pub const MIN_Q8: u16 = 205;
-    /// 1.3 in 1/256, rounded down so the factor never exceeds 1.3.
-    pub const MAX_Q8: u16 = 332;
     /// No compensation.
-    pub const UNITY: Compensation = Compensation(256);
+    pub const UNITY: Compensation = Compensation { num: 1, den: 1 };
+    /// The lower clamp, 0.8.
+    pub const MIN: Compensation = Compensation { num: 4, den: 5 };
+    /// The upper clamp, 1.3.
+    pub const MAX: Compensation = Compensation { num: 13, den: 10 };
 
-    /// nominal / measured, clamped to 0.8…1.3 (PROTOCOL.md §2).
+    /// nominal / measured, clamped to 0.8…1.3 (PROTOCOL.md §2); no reading (0) is the upper
+    /// clamp.
     pub const fn new(nominal_cv: u16, measured_cv: u16) -> Compensation {
-        let q = div_round((nominal_cv as u32) << 8, measured_cv);
-        let q = if q > Self::MAX_Q8 as u32 {
-            Self::MAX_Q8
-        } else if q < Self::MIN_Q8 as u32 {
-            Self::MIN_Q8
+        let (n, m) = (nominal_cv as u32, measured_cv as u32);
+        if n * 10 >= m * 13 {
+            Self::MAX
+        } else if n * 5 <= m * 4 {
+            Self::MIN
         } else {
-            q as u16
-        };
-        Compensation(q)
+            Compensation {
+                num: nominal_cv,
+                den: measured_cv,
+            }
+        }
     }
 
-    /// The factor in 1/256.
-    pub const fn q8(self) -> u16 {
-        self.0
+    /// The factor as (numerator, denominator).
+    pub const fn fraction(self) -> (u16, u16) {
+        (self.num, self.den)
     }
 }
 
@@ -139,13 +146,16 @@ impl Duty {
     }
 }
 
-/// PWM duty of a speed: |speed| × compensation × 255 / 100, the sign as direction, at most 255
-/// (PROTOCOL.md §2). The compensated speed is rounded to a whole percent first.
+/// PWM duty of a speed: ⌊|speed| × compensation × 255 / 100⌋, the sign as direction, at most
+/// 255 (PROTOCOL.md §2), exactly.
+///
+/// |speed| × 255 × numerator fits a `u32` (25 500 × 65 535 < 2³²); the division is
+/// [`div_rem`]'s.
 pub const fn duty(speed: Percent, compensation: Compensation) -> Duty {
-    let mag = speed.magnitude() as u16;
-    let comp = (mag * compensation.q8() + 128) >> 8;
-    let comp = if comp > 100 { 100 } else { comp };
-    let d = (comp * 255 / 100) as i16;
+    let (num, den) = compensation.fraction();
+    let n = speed.magnitude() as u32 * 255 * num as u32;
+    let (d, _) = div_rem(n, den as u32 * 100);
+    let d = if d > 255 { 255 } else { d as i16 };
     if speed.get() < 0 {
         Duty(-d)
     } else {
@@ -242,6 +252,8 @@ mod tests {
         assert_eq!(div_round(5, 0), u32::MAX);
         assert_eq!(div_rem(1234567, 10), (123456, 7));
         assert_eq!(div_rem(u32::MAX, 10), (u32::MAX / 10, 5));
+        assert_eq!(div_rem(u32::MAX, 1 << 31), (1, (1 << 31) - 1));
+        assert_eq!(div_rem(7, 0), (u32::MAX, 0));
     }
 
     #[test]
@@ -271,15 +283,34 @@ mod tests {
         assert_eq!(duty(p(0), Compensation::UNITY).get(), 0);
         // 1.3 × 100 % saturates at full duty.
         assert_eq!(duty(p(100), Compensation::new(1200, 600)).get(), 255);
+        // 20 % at 12.01 V: 20 × 1200/1201 × 2.55 = 50.96.
+        assert_eq!(duty(p(20), Compensation::new(1200, 1201)).get(), 50);
+        // 50 % at 10.00 V: exactly 153.
+        assert_eq!(duty(p(50), Compensation::new(1200, 1000)).get(), 153);
+        // 50 % at 10.07 V: 50 × 1200/1007 × 2.55 = 151.94.
+        assert_eq!(duty(p(50), Compensation::new(1200, 1007)).get(), 151);
+        // 25 % at the 1.3 clamp: 82.875.
+        assert_eq!(duty(p(25), Compensation::new(1200, 100)).get(), 82);
     }
 
     #[test]
     fn compensation_clamps() {
-        assert_eq!(Compensation::new(1200, 1200), Compensation::UNITY);
-        assert_eq!(Compensation::new(1200, 2000).q8(), Compensation::MIN_Q8);
-        assert_eq!(Compensation::new(1200, 100).q8(), Compensation::MAX_Q8);
-        assert_eq!(Compensation::new(1200, 0).q8(), Compensation::MAX_Q8);
-        assert_eq!(Compensation::new(1200, 1000).q8(), 307);
+        assert_eq!(Compensation::new(1200, 1200).fraction(), (1200, 1200));
+        assert_eq!(Compensation::new(1200, 2000), Compensation::MIN);
+        assert_eq!(
+            Compensation::new(1200, 1500),
+            Compensation::MIN,
+            "exactly 0.8"
+        );
+        assert_eq!(Compensation::new(1200, 1501), Compensation::MIN);
+        assert_eq!(Compensation::new(1200, 1499).fraction(), (1200, 1499));
+        assert_eq!(
+            Compensation::new(1300, 1000),
+            Compensation::MAX,
+            "exactly 1.3"
+        );
+        assert_eq!(Compensation::new(1200, 100), Compensation::MAX);
+        assert_eq!(Compensation::new(1200, 0), Compensation::MAX);
     }
 
     #[test]

@@ -4,12 +4,10 @@
 //!
 //! - speed ramps 5 % per 20 ms motor tick (ticks at power-on and every 20 ms after);
 //! - tracks below 20 %, turret below 25 % drive 0;
-//! - battery compensation: nominal 12.00 V / filtered battery voltage, clamped to 0.8…1.3,
-//!   multiplies the speed, which stays a whole percent: round(|speed| × factor). PROTOCOL.md
-//!   §2 leaves this rounding open; that is the reading taken here. The cases below keep
-//!   |speed| × factor away from a half percent, so the rounding direction never matters, and
-//!   at the default battery's 12.01 V (12.00 / 12.01 = 0.9992) it leaves every speed as is;
-//! - duty = |speed| × 255 / 100, truncated, sign = direction;
+//! - battery compensation: nominal 12.00 V / filtered battery voltage, clamped to 0.8…1.3;
+//! - duty = ⌊|speed| × factor × 255 / 100⌋, sign = direction (the formula of PROTOCOL.md §2
+//!   taken exactly, truncated once at the end). At the default battery's 12.01 V the factor is
+//!   12.00 / 12.01 = 0.99917, so 20 % drives 50 (not 51) and 100 % drives 254;
 //! - cannon: the pulse in ms, then 2000 ms of cooldown from its end;
 //! - 0xE0: `[cV lo, cV hi, type 0, relay, status]`.
 
@@ -22,7 +20,8 @@ fn track_duty_12v(speed: i16) -> i16 {
     if speed.abs() < 20 {
         0
     } else {
-        speed * 255 / 100
+        let magnitude = (speed.unsigned_abs() as u32 * 255 * 1200 / (1201 * 100)) as i16;
+        magnitude * speed.signum()
     }
 }
 
@@ -80,7 +79,7 @@ fn python_example() {
         b.run_ms(20);
         seen.push(b.duties()[0]);
     }
-    assert_eq!(seen, [0, 0, 0, 51, 63, 76, 89, 102, 114, 127]);
+    assert_eq!(seen, [0, 0, 0, 50, 63, 76, 89, 101, 114, 127]);
 }
 
 /// Cooldown from the end of the pulse; a fire while not ready is ignored (no pulse, no error,
@@ -143,7 +142,11 @@ fn arduino_master_example() {
     b.w(&[code::TRACKS_MOVE, 200]);
     b.w(&[code::TRACKS_TURN, 200]);
     b.run_ms(1000);
-    assert_eq!(b.duties(), [255, 0, 0, 0], "clamped to 100 %, and 0 %");
+    assert_eq!(
+        b.duties(),
+        [254, 0, 0, 0],
+        "clamped to 100 % (× 0.99917 = 254), and 0 %"
+    );
 }
 
 /// Battery compensation away from 12 V.

@@ -253,7 +253,7 @@ fn clock_across_the_wrap() {
         .map(|i| (u32::MAX - 9).wrapping_add(i as u32 + 1))
         .collect();
     assert_eq!(toggles, [490, 990, 1490, 1990, 2490, 2990]);
-    assert_eq!(sim.board().duty[0], 255);
+    assert_eq!(sim.board().duty[0], 254, "100 % × 12.00 / 12.01");
     // Battery checks at power-on and +2000 (t=1990): two samples.
     assert_eq!(sim.board().samples, 2);
     // Cooldown from the pulse end (t=20) to t=2020.
@@ -306,7 +306,7 @@ fn queries_work_in_estop() {
     assert_eq!(outs[1], format!("{zero} relay=1"));
     assert_eq!(
         outs[2],
-        "outputs left=51 right=51 rotate=0 elevate=0 laser=0 ir=0 cannon=0 front=0 rear=0 relay=1"
+        "outputs left=50 right=50 rotate=0 elevate=0 laser=0 ir=0 cannon=0 front=0 rear=0 relay=1"
     );
 }
 
@@ -343,7 +343,7 @@ fn a_rejected_frame_never_stops_later_valid_ones() {
         assert_eq!(
             out,
             "< 61\n< 21\n\
-             outputs left=51 right=51 rotate=0 elevate=0 laser=1 ir=0 cannon=0 front=0 rear=0 relay=1\n\
+             outputs left=50 right=50 rotate=0 elevate=0 laser=1 ir=0 cannon=0 front=0 rear=0 relay=1\n\
              < 23\n",
             "after `w {frame}`"
         );
