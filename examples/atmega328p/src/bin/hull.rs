@@ -22,7 +22,7 @@ use hull_atmega328p::clock::Clock;
 use hull_atmega328p::shared::IsrCell;
 use hull_atmega328p::twi::{self, Event};
 use hull_controller::target::{Direction, ReadNotes, Responses, Target};
-use hull_controller::{Config, Controller};
+use hull_controller::{Config, Controller, Instant};
 
 const CONFIG: Config = Config::DEFAULT;
 
@@ -143,6 +143,7 @@ fn main() -> ! {
     unsafe { avr_device::interrupt::enable() };
 
     let mut dirty = false;
+    let mut last_tick = Instant::from_millis(u32::MAX);
     loop {
         // SAFETY: a byte only the main loop writes.
         unsafe {
@@ -163,7 +164,12 @@ fn main() -> ! {
             ctl.handle(now, &frame, &mut board);
             dirty = true;
         }
-        ctl.tick(now, &mut board);
+        // The periodic work once per millisecond, as the host model's clock ticks.
+        let ticked = now != last_tick;
+        if ticked {
+            ctl.tick(now, &mut board);
+            last_tick = now;
+        }
         let open = TARGET.with(|bus| if bus.speculative { None } else { bus.target.open_transaction() });
         if ctl.watch_bus(now, open) {
             TARGET.with(|bus| {
@@ -172,6 +178,9 @@ fn main() -> ! {
                 bus.speculate();
             });
             dirty = true;
+        }
+        if !ticked && !dirty {
+            continue;
         }
         let r = ctl.render();
         if dirty || !same_content(&r, &last) {

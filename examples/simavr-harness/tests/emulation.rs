@@ -1,0 +1,363 @@
+//! The emulation suite: the release firmware in simavr, this crate as the I2C master, at 100 and
+//! 400 kHz. Needs the firmware built first (see the crate README): `$HULL_ELF` /
+//! `$HULL_STALL_ELF` or the default paths of `simavr_harness::hull`.
+//!
+//! Constants (address, codes, bits) are restated here rather than imported from the core.
+
+use simavr_harness::hull::{default_elf, stall_elf, Hull};
+use simavr_harness::script::{self, parse, Runner};
+use std::sync::Mutex;
+
+/// simavr is not known to be safe with several simulators on several threads: one at a time.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+const SPEEDS: [u32; 2] = [100_000, 400_000];
+const MS: u64 = 16_000;
+
+const STATUS_CANNON_READY: u8 = 0x01;
+const STATUS_FRONT: u8 = 0x08;
+const STATUS_RELAY: u8 = 0x20;
+const STATUS_ERROR: u8 = 0x40;
+const STATUS_ESTOP: u8 = 0x80;
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn boot(scl: u32) -> Hull {
+    let mut h = Hull::new(&default_elf(), scl);
+    h.boot().expect("firmware boots");
+    h.settle(2).expect("main loop runs");
+    h
+}
+
+fn run_ms(h: &mut Hull, ms: u64) {
+    h.avr.run_cycles(ms * MS).unwrap();
+    h.settle(2).unwrap();
+}
+
+fn w(h: &mut Hull, bytes: &[u8]) {
+    h.write(bytes).unwrap_or_else(|e| panic!("write {bytes:02x?}: {e:?}"));
+    h.settle(2).unwrap();
+}
+
+fn wr(h: &mut Hull, bytes: &[u8], n: usize) -> Vec<u8> {
+    let r = h.write_read(bytes, n).unwrap_or_else(|e| panic!("wr {bytes:02x?}: {e:?}"));
+    h.settle(2).unwrap();
+    r
+}
+
+#[test]
+fn spec_python_example() {
+    let _g = lock();
+    for scl in SPEEDS {
+        let mut h = boot(scl);
+        w(&mut h, &[0x20, 150]); // bus.write_byte_data(ADDR, 0x20, 150)
+        w(&mut h, &[0x40, 1]); // front lights
+        w(&mut h, &[0x32, 128]); // fire
+        w(&mut h, &[0xE0]); // bus.write_byte(ADDR, 0xE0)
+        let data = wr(&mut h, &[0x00], 5); // read_i2c_block_data(ADDR, 0, 5)
+        assert_eq!(data, [0xB1, 0x04, 0, 1, 0], "{scl}: 12.01 V, relay closed, ok");
+        let o = h.outputs();
+        assert!(o.level[2] && o.level[3] && o.level[5], "{scl}: cannon, front, relay on: {o:?}");
+        run_ms(&mut h, 250);
+        let o = h.outputs();
+        assert_eq!(o.duty[0..2], [127, 127], "{scl}: 50 % after the ramp");
+        assert!(!o.level[2], "{scl}: the 128 ms pulse is over");
+    }
+}
+
+#[test]
+fn spec_arduino_example() {
+    let _g = lock();
+    for scl in SPEEDS {
+        let mut h = boot(scl);
+        // loop() { sendCommand(0x20, 150); delay(1000); sendCommand(0x21, 100); }
+        for _ in 0..2 {
+            h.write(&[0x20, 150]).expect("endTransmission() == 0");
+            run_ms(&mut h, 1000);
+            h.write(&[0x21, 100]).expect("endTransmission() == 0");
+            h.settle(2).unwrap();
+        }
+        assert_eq!(h.outputs().duty, [127, 127, 0, 0], "{scl}");
+        let st = wr(&mut h, &[0xF0], 1)[0];
+        assert_eq!(st & (STATUS_ERROR | STATUS_ESTOP), 0, "{scl}: no error: {st:#04x}");
+    }
+}
+
+/// `FF 00` drives every motor duty to 0 within 1 ms of its STOP (PROTOCOL.md §3).
+#[test]
+fn estop_zeroes_every_duty_within_1_ms() {
+    let _g = lock();
+    for scl in SPEEDS {
+        let mut h = boot(scl);
+        for cmd in [[0x20, 200], [0x21, 150], [0x10, 0], [0x11, 200]] {
+            w(&mut h, &cmd);
+        }
+        run_ms(&mut h, 500);
+        let before = h.outputs();
+        assert!(before.duty.iter().all(|&d| d != 0), "{scl}: all motors run: {before:?}");
+        w(&mut h, &[0x30, 1]);
+        h.avr.take_pwm_changes();
+        h.avr.take_stretches();
+        h.write(&[0xFF, 0x00]).unwrap();
+        let stop = h.avr.cycles(); // the STOP's release is the last bus event of the write
+        let mut zero_at = None;
+        while h.avr.cycles() < stop + 2 * MS {
+            h.avr.run_cycles(16).unwrap();
+            if zero_at.is_none() && h.outputs().duty == [0; 4] {
+                zero_at = Some(h.avr.cycles());
+            }
+        }
+        let lat = zero_at.expect("duties reach 0") - stop;
+        assert!(lat <= MS, "{scl}: E-stop took {lat} cycles (> 1 ms)");
+        // and the PWM compare registers themselves went to 0
+        let pwm = h.avr.take_pwm_changes();
+        for (t, c) in [(b'0', 0), (b'0', 1), (b'2', 0), (b'2', 1)] {
+            let last = pwm.iter().rev().find(|p| p.1 == t && p.2 == c);
+            assert!(matches!(last, Some(p) if p.3 == 0 && p.0 - stop <= MS), "{scl}: OC{}{} {last:?}", t as char, c);
+        }
+        let o = h.outputs();
+        assert!(!o.level[0] && !o.level[5], "{scl}: laser off, relay open: {o:?}");
+        let st = wr(&mut h, &[0xF0], 1)[0];
+        assert_eq!(st & STATUS_ESTOP, STATUS_ESTOP, "{scl}");
+        // latched: commands ignored until resume, and nothing restarts by itself
+        w(&mut h, &[0x20, 200]);
+        run_ms(&mut h, 100);
+        assert_eq!(h.outputs().duty, [0; 4], "{scl}: ignored while latched");
+        w(&mut h, &[0xFF, 0x01]);
+        run_ms(&mut h, 100);
+        assert_eq!(h.outputs().duty, [0; 4], "{scl}: nothing restarts after resume");
+        w(&mut h, &[0x20, 200]);
+        run_ms(&mut h, 500);
+        assert_eq!(h.outputs().duty[0..2], [255, 255], "{scl}: a new command is obeyed");
+    }
+}
+
+/// A battery below the 6.0 V cut-off: voltage fault, E-stop latch, relay open; resume refused.
+#[test]
+fn voltage_fault_from_the_adc() {
+    let _g = lock();
+    for scl in SPEEDS {
+        let mut h = Hull::new(&default_elf(), scl);
+        h.set_battery_raw(200); // 5.42 V
+        h.boot().unwrap();
+        h.settle(2).unwrap();
+        run_ms(&mut h, 5);
+        let b = wr(&mut h, &[0xE0], 5);
+        assert_eq!(b, [0x1E, 0x02, 0, 0, 2], "{scl}: 542 cV, relay open, fault");
+        let st = wr(&mut h, &[0xF0], 1)[0];
+        assert_eq!(st & (STATUS_ESTOP | STATUS_ERROR | STATUS_RELAY), STATUS_ESTOP | STATUS_ERROR, "{scl}: {st:#04x}");
+        assert!(!h.outputs().level[5], "{scl}: relay pin low");
+        w(&mut h, &[0xFF, 0x01]);
+        w(&mut h, &[0x20, 200]);
+        run_ms(&mut h, 200);
+        assert_eq!(h.outputs().duty, [0; 4], "{scl}: resume refused during the fault");
+        let all = wr(&mut h, &[0xEF], 16);
+        assert_eq!(all[14], 5, "{scl}: last error = voltage fault");
+    }
+}
+
+/// The master stops clocking half-way: after the 35 ms I2C timeout the firmware abandons the
+/// transaction and re-initialises the TWI; the next transaction works.
+#[test]
+fn abandoned_transaction_recovers() {
+    let _g = lock();
+    for scl in SPEEDS {
+        let mut h = boot(scl);
+        h.avr.i2c_write_abandon(0x08, &[0x20]).unwrap();
+        run_ms(&mut h, 40);
+        w(&mut h, &[0x40, 1]);
+        assert!(h.outputs().level[3], "{scl}: the next command is obeyed");
+        let all = wr(&mut h, &[0xEF], 16);
+        assert_eq!(all[14], 6, "{scl}: last error = I2C timeout: {all:02x?}");
+        assert_eq!(all[0] & STATUS_ERROR, STATUS_ERROR, "{scl}: error latched");
+        // and a plain read works too
+        let st = h.read(1).unwrap()[0];
+        assert_eq!(st & STATUS_FRONT, STATUS_FRONT, "{scl}");
+    }
+}
+
+/// `stall-test` firmware: the main loop stalls, the hardware watchdog resets the MCU within
+/// its 1 s, every output is off after it, and 0xEF byte 14 reports 7 (watchdog reset).
+#[test]
+fn watchdog_resets_a_stalled_main_loop() {
+    let _g = lock();
+    for scl in SPEEDS {
+        let mut h = Hull::new(&stall_elf(), scl);
+        h.boot().unwrap();
+        h.settle(2).unwrap();
+        for cmd in [[0x20, 200], [0x30, 1], [0x40, 1]] {
+            w(&mut h, &cmd);
+        }
+        run_ms(&mut h, 300);
+        assert!(h.outputs().duty[0] > 0 && h.outputs().level[0], "{scl}: running before the stall");
+        h.write(&[0xFE, 0x57]).unwrap();
+        let t0 = h.avr.cycles();
+        while h.avr.resets() == 0 && h.avr.cycles() < t0 + 1500 * MS {
+            h.avr.run_cycles(1000).unwrap();
+        }
+        assert_eq!(h.avr.resets(), 1, "{scl}: one watchdog reset");
+        let after = h.avr.cycles() - t0;
+        assert!(after <= 1100 * MS, "{scl}: reset {} ms after the stall", after / MS);
+        h.boot().unwrap();
+        h.settle(2).unwrap();
+        assert_eq!(h.outputs().duty, [0; 4], "{scl}");
+        run_ms(&mut h, 5);
+        let o = h.outputs();
+        assert_eq!(o.duty, [0; 4], "{scl}: safe after the reset");
+        assert!(!o.level[0] && !o.level[2] && !o.level[3], "{scl}: laser, cannon, lights off");
+        let all = wr(&mut h, &[0xEF], 16);
+        assert_eq!(all[14], 7, "{scl}: reset cause reported: {all:02x?}");
+        assert_eq!(all[15], 0, "{scl}: sequence restarted");
+    }
+}
+
+/// xorshift32: the random tests are reproducible from their seed.
+struct Rng(u32);
+impl Rng {
+    fn next(&mut self) -> u32 {
+        let mut x = self.0;
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        self.0 = x;
+        x
+    }
+    fn below(&mut self, n: u32) -> u32 {
+        self.next() % n
+    }
+}
+
+/// SMBus PEC: CRC-8, polynomial 0x07, init 0 (PROTOCOL.md §5), restated.
+fn crc8(bytes: &[u8]) -> u8 {
+    let mut c = 0u8;
+    for &b in bytes {
+        c ^= b;
+        for _ in 0..8 {
+            c = if c & 0x80 != 0 { (c << 1) ^ 0x07 } else { c << 1 };
+        }
+    }
+    c
+}
+
+const CODES: [u8; 18] = [
+    0x10, 0x11, 0x20, 0x21, 0x30, 0x31, 0x32, 0x40, 0x41, 0xE0, 0xE1, 0xE2, 0xE3, 0xEF, 0xF0, 0xFF, 0x00, 0x99,
+];
+
+/// Thousands of random transactions: none hangs the bus or the firmware, no SCL stretch
+/// exceeds the 35 ms timeout, and after `FF 00` every duty stays 0 until resume and a new
+/// speed command.
+#[test]
+fn random_transactions_keep_the_estop_invariant() {
+    let _g = lock();
+    let n: usize = std::env::var("HULL_RANDOM_N").ok().and_then(|s| s.parse().ok()).unwrap_or(1500);
+    for (seed, scl) in [(0x1234_5678u32, 100_000), (0x0BAD_F00D, 400_000)] {
+        let mut rng = Rng(seed);
+        let mut h = boot(scl);
+        // PROTOCOL.md §3: latched until resume; after resume still 0 until a new command
+        let mut latched = false;
+        let mut must_be_zero = false;
+        let mut estops = 0;
+        for i in 0..n {
+            let code = CODES[rng.below(CODES.len() as u32) as usize];
+            let data = match code {
+                0x10 | 0x11 | 0x20 | 0x21 => rng.below(230) as u8,
+                0x32 => rng.below(40) as u8,
+                0xFF => {
+                    if rng.below(3) == 0 {
+                        0
+                    } else {
+                        1
+                    }
+                }
+                _ => rng.below(4) as u8,
+            };
+            let len = match rng.below(10) {
+                0 => 1,
+                1 => 3,
+                2 => 0,
+                _ => 2,
+            };
+            let all = [code, data, rng.next() as u8];
+            let frame: Vec<u8> = all[..len].to_vec();
+            let kind = rng.below(4);
+            let r = match kind {
+                0 | 1 => h.write(&frame).map(|_| Vec::new()),
+                2 => h.read(1 + rng.below(17) as usize),
+                _ => h.write_read(&all[..len.max(1)], 1 + rng.below(17) as usize),
+            };
+            if let Err(e) = r {
+                panic!("{scl} #{i}: {frame:02x?} kind {kind}: {e:?}");
+            }
+            h.settle(2).unwrap();
+            // a 3-byte frame whose PEC happens to match counts as the 2-byte command
+            let eff_len = if len == 3 && crc8(&[0x10, code, data]) == all[2] { 2 } else { len };
+            if kind != 2 && len >= 1 {
+                match (code, eff_len, data) {
+                    (0xFF, 2, 0) => {
+                        latched = true;
+                        must_be_zero = true;
+                        estops += 1;
+                    }
+                    (0xFF, 2, 1) => latched = false,
+                    (0x10 | 0x11 | 0x20 | 0x21, 2, d) if !latched && d <= 200 => must_be_zero = false,
+                    _ => {}
+                }
+            }
+            if must_be_zero {
+                assert_eq!(h.outputs().duty, [0; 4], "{scl} #{i}: E-stop invariant after {frame:02x?}");
+            }
+            if rng.below(8) == 0 {
+                h.avr.run_cycles(rng.below(30) as u64 * MS).unwrap();
+            }
+        }
+        assert!(estops > 10, "{scl}: the sequence exercised the E-stop");
+        let st = wr(&mut h, &[0xF0], 1);
+        assert_eq!(st.len(), 1, "{scl}: still answering");
+        let worst = h.avr.take_stretches().iter().map(|s| s.cycles()).max().unwrap_or(0);
+        assert!(worst < 35 * MS, "{scl}: worst stretch {worst} cycles");
+    }
+}
+
+/// Every shipped script that uses only emulatable lines prints the same bytes here as on the
+/// host model (`examples/scripts/*.hull`; the host side runs the virtual hull's own code).
+#[test]
+fn shipped_scripts_match_the_host_model() {
+    let _g = lock();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "hull")).collect())
+        .unwrap_or_default();
+    files.sort();
+    let mut compared = 0;
+    let mut failures = Vec::new();
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        let cmds = parse(&text).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        if !script::emulatable(&cmds) {
+            eprintln!("{}: host only (set position / gps / clock_ms)", f.display());
+            continue;
+        }
+        let mut host_out = Vec::new();
+        script::host::run(&text, &mut host_out).unwrap();
+        let mut hull = Hull::new(&default_elf(), 400_000);
+        let mut emu_out = Vec::new();
+        Runner::new(&mut hull).run(&cmds, &mut emu_out).unwrap();
+        compared += 1;
+        if host_out != emu_out {
+            let (h, e) = (String::from_utf8_lossy(&host_out), String::from_utf8_lossy(&emu_out));
+            let diff: Vec<String> = h
+                .lines()
+                .zip(e.lines())
+                .enumerate()
+                .filter(|(_, (a, b))| a != b)
+                .take(5)
+                .map(|(i, (a, b))| format!("  line {}: host `{a}` / emulator `{b}`", i + 1))
+                .collect();
+            failures.push(format!("{}:\n{}", f.display(), diff.join("\n")));
+        }
+    }
+    assert!(failures.is_empty(), "{} of {compared} scripts differ:\n{}", failures.len(), failures.join("\n"));
+    let _ = STATUS_CANNON_READY;
+}
