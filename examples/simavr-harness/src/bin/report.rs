@@ -1,1 +1,229 @@
-fn main() {}
+//! The ATmega328P budget report (issue 3): flash and static RAM of the firmware, TWI interrupt
+//! cycles per interrupt averaged over each transaction, the longest SCL stretch, and the
+//! `FF 00` → duty 0 latency, at 100 and 400 kHz. Prints a Markdown table; exits 1 when a budget
+//! is exceeded (flash > 6144 B, RAM > 384 B, ISR average > 150 cycles, a stretch > 100 cycles,
+//! E-stop latency > 1 ms).
+//!
+//! usage: report [FW.elf]   (default `$HULL_ELF`, else the release build of ../atmega328p)
+//!
+//! Cycle counts are simavr's plus the AVR's 4-cycle interrupt response, which simavr does not
+//! charge: ISR = 4 + vector entry .. RETI inclusive; stretch = TWINT set .. the TWCR write
+//! that clears it, + 4. simavr raises TWINT at most one instruction late (±2 cycles).
+
+use simavr_harness::avr::TWI_VECTOR;
+use simavr_harness::elf::Elf;
+use simavr_harness::hull::{default_elf, Hull, F_CPU};
+use std::path::PathBuf;
+
+const FLASH_BUDGET: u32 = 6144;
+const RAM_BUDGET: u32 = 384;
+const ISR_BUDGET: f64 = 150.0;
+const STRETCH_BUDGET: u64 = 100;
+const ESTOP_BUDGET_US: f64 = 1000.0;
+const HW_RESPONSE: u64 = 4;
+const MS: u64 = F_CPU as u64 / 1000;
+
+struct Speed {
+    isr_avg_worst: f64,
+    isr_avg_all: f64,
+    isr_max: u64,
+    stretch_max: u64,
+    stretch_status: u8,
+    estop_us: f64,
+    transactions: usize,
+}
+
+/// xorshift32
+fn rng(s: &mut u32) -> u32 {
+    *s ^= *s << 13;
+    *s ^= *s >> 17;
+    *s ^= *s << 5;
+    *s
+}
+
+fn measure(elf: &std::path::Path, scl: u32) -> Speed {
+    let mut h = Hull::new(elf, scl);
+    h.boot().unwrap();
+    h.settle(2).unwrap();
+    h.avr.run_cycles(5 * MS).unwrap();
+    h.settle(2).unwrap();
+    h.avr.take_isr_runs();
+    h.avr.take_stretches();
+
+    // A fixed set (the spec's examples and every query), then random traffic with random gaps
+    // so that transactions also start while the main loop is busy.
+    let fixed: Vec<(Vec<u8>, usize)> = vec![
+        (vec![0x20, 150], 0),
+        (vec![0x40, 1], 0),
+        (vec![0x32, 128], 0),
+        (vec![0xE0], 0),
+        (vec![0x00], 5),
+        (vec![], 5),
+        (vec![0xF0], 1),
+        (vec![0xE1], 4),
+        (vec![0xE2], 1),
+        (vec![0xE3], 8),
+        (vec![0xEF], 16),
+        (vec![0x21, 120], 0),
+        (vec![0xFF, 0], 0),
+        (vec![0xFF, 1], 0),
+    ];
+    let mut per_tx: Vec<f64> = Vec::new();
+    let mut all_cycles = 0u64;
+    let mut all_n = 0u64;
+    let mut isr_max = 0;
+    let mut run = |h: &mut Hull, bytes: &[u8], n: usize| {
+        let r = if n == 0 {
+            h.write(bytes).map(|_| ())
+        } else if bytes.is_empty() {
+            h.read(n).map(|_| ())
+        } else {
+            h.write_read(bytes, n).map(|_| ())
+        };
+        r.unwrap_or_else(|e| panic!("{bytes:02x?}/{n}: {e:?}"));
+        let runs: Vec<u64> = h
+            .avr
+            .take_isr_runs()
+            .iter()
+            .filter(|r| r.vector == TWI_VECTOR)
+            .map(|r| r.cycles() + HW_RESPONSE)
+            .collect();
+        if !runs.is_empty() {
+            let sum: u64 = runs.iter().sum();
+            per_tx.push(sum as f64 / runs.len() as f64);
+            all_cycles += sum;
+            all_n += runs.len() as u64;
+            isr_max = isr_max.max(*runs.iter().max().unwrap());
+        }
+    };
+    for (b, n) in &fixed {
+        run(&mut h, b, *n);
+        // the TWI interrupts of a transaction end before the main loop's next pass
+        h.settle(2).unwrap();
+        h.avr.take_isr_runs();
+    }
+    let mut seed = 0xC0FF_EE00u32 ^ scl;
+    let codes = [0x20u8, 0x21, 0x10, 0x11, 0x30, 0x40, 0xE0, 0xEF, 0xF0, 0xE3];
+    for _ in 0..300 {
+        let c = codes[(rng(&mut seed) % codes.len() as u32) as usize];
+        let d = (rng(&mut seed) % 201) as u8;
+        let d = if matches!(c, 0x30 | 0x40) { d % 2 } else { d };
+        let (bytes, n) = if c >= 0xE0 { (vec![c], 1 + (rng(&mut seed) % 16) as usize) } else { (vec![c, d], 0) };
+        run(&mut h, &bytes, n);
+        let gap = rng(&mut seed) as u64 % (3 * MS);
+        h.avr.run_cycles(gap).unwrap();
+        h.avr.take_isr_runs();
+    }
+    let stretches = h.avr.take_stretches();
+    let worst = stretches.iter().max_by_key(|s| s.cycles()).copied();
+
+    // E-stop latency: motors at full, then FF 00; time from its STOP to all duties 0.
+    for cmd in [[0xFF, 1], [0x20, 200], [0x21, 150], [0x10, 0], [0x11, 200]] {
+        h.write(&cmd).unwrap();
+        h.settle(2).unwrap();
+    }
+    h.avr.run_cycles(500 * MS).unwrap();
+    h.write(&[0xFF, 0]).unwrap();
+    let stop = h.avr.cycles();
+    let mut estop = None;
+    while h.avr.cycles() < stop + 50 * MS {
+        h.avr.run_cycles(16).unwrap();
+        if h.outputs().duty == [0; 4] {
+            estop = Some(h.avr.cycles() - stop);
+            break;
+        }
+    }
+    Speed {
+        isr_avg_worst: per_tx.iter().cloned().fold(0.0, f64::max),
+        isr_avg_all: all_cycles as f64 / all_n.max(1) as f64,
+        isr_max,
+        stretch_max: worst.map_or(0, |s| s.cycles() + HW_RESPONSE),
+        stretch_status: worst.map_or(0, |s| s.status),
+        estop_us: estop.map_or(f64::INFINITY, |c| c as f64 * 1e6 / F_CPU as f64),
+        transactions: fixed.len() + 300,
+    }
+}
+
+fn main() {
+    let elf: PathBuf = std::env::args().nth(1).map(PathBuf::from).unwrap_or_else(default_elf);
+    let info = Elf::read(&elf).unwrap_or_else(|e| panic!("{}: {e}", elf.display()));
+    let text = info.section_size(".text");
+    let data = info.section_size(".data");
+    let bss = info.section_size(".bss");
+    let noinit = info.section_size(".noinit");
+    let flash = text + data;
+    let ram = data + bss + noinit;
+    let fmt_syms: Vec<&String> = info.symbols.keys().filter(|n| n.contains("core3fmt") || n.contains("fmt9Formatter")).collect();
+
+    let speeds: Vec<Speed> = [100_000, 400_000].iter().map(|&s| measure(&elf, s)).collect();
+    // stack high-water over a separate run (boot, traffic, a second)
+    let stack = {
+        let mut h = Hull::new(&elf, 400_000);
+        h.boot().unwrap();
+        h.settle(2).unwrap();
+        for b in [&[0x20u8, 150][..], &[0xEF], &[0x40, 2], &[0xFF, 0]] {
+            h.write(b).unwrap();
+            h.settle(2).unwrap();
+            let _ = h.write_read(b, 16);
+        }
+        h.avr.run_cycles(2100 * MS).unwrap();
+        h.stack_use().1
+    };
+
+    let mut fails: Vec<String> = Vec::new();
+    let mut check = |ok: bool, what: String| {
+        if !ok {
+            fails.push(what);
+        }
+        if ok { "ok" } else { "**over**" }
+    };
+    println!("## ATmega328P budgets (simavr, 16 MHz, {})\n", elf.display());
+    println!("| measure | budget | 100 kHz | 400 kHz | |");
+    println!("|---|---|---|---|---|");
+    let f_ok = check(flash <= FLASH_BUDGET, format!("flash {flash} B > {FLASH_BUDGET} B (+{})", flash as i64 - FLASH_BUDGET as i64));
+    println!("| flash (.text {text} + .data {data}) | ≤ {FLASH_BUDGET} B | {flash} B | {flash} B | {f_ok} |");
+    let r_ok = check(ram <= RAM_BUDGET, format!("static RAM {ram} B > {RAM_BUDGET} B (+{})", ram as i64 - RAM_BUDGET as i64));
+    println!("| static RAM (.data {data} + .bss {bss}) | ≤ {RAM_BUDGET} B | {ram} B | {ram} B | {r_ok} |");
+    println!("| stack high-water (not budgeted) | | {stack} B | {stack} B | |");
+    let (a, b) = (&speeds[0], &speeds[1]);
+    let i_ok = check(
+        a.isr_avg_worst <= ISR_BUDGET && b.isr_avg_worst <= ISR_BUDGET,
+        format!("TWI ISR average per transaction {:.1} / {:.1} cycles > {ISR_BUDGET}", a.isr_avg_worst, b.isr_avg_worst),
+    );
+    println!(
+        "| TWI ISR cycles per interrupt, averaged over a transaction (worst transaction) | ≤ {ISR_BUDGET} | {:.1} | {:.1} | {i_ok} |",
+        a.isr_avg_worst, b.isr_avg_worst
+    );
+    println!("| TWI ISR cycles per interrupt, all transactions / longest single run | | {:.1} / {} | {:.1} / {} | |", a.isr_avg_all, a.isr_max, b.isr_avg_all, b.isr_max);
+    let s_ok = check(
+        a.stretch_max <= STRETCH_BUDGET && b.stretch_max <= STRETCH_BUDGET,
+        format!(
+            "max SCL stretch {} (status 0x{:02X}) / {} (status 0x{:02X}) cycles > {STRETCH_BUDGET}",
+            a.stretch_max, a.stretch_status, b.stretch_max, b.stretch_status
+        ),
+    );
+    println!(
+        "| max SCL stretch, cycles (TWI status) | ≤ {STRETCH_BUDGET} | {} (0x{:02X}) | {} (0x{:02X}) | {s_ok} |",
+        a.stretch_max, a.stretch_status, b.stretch_max, b.stretch_status
+    );
+    let e_ok = check(
+        a.estop_us <= ESTOP_BUDGET_US && b.estop_us <= ESTOP_BUDGET_US,
+        format!("FF 00 -> duty 0 {:.0} / {:.0} us > 1 ms", a.estop_us, b.estop_us),
+    );
+    println!("| `FF 00` STOP → every duty 0 | ≤ 1 ms | {:.0} µs | {:.0} µs | {e_ok} |", a.estop_us, b.estop_us);
+    println!("| transactions measured | | {} | {} | |", a.transactions, b.transactions);
+    println!("| core::fmt symbols linked | none | {} | | {} |", fmt_syms.len(), if fmt_syms.is_empty() { "ok" } else { "**linked**" });
+    if !fmt_syms.is_empty() {
+        fails.push(format!("core::fmt linked: {} symbols", fmt_syms.len()));
+    }
+    println!("\nISR = 4 (interrupt response) + vector entry .. RETI; stretch = TWINT set .. TWCR write + 4.");
+    if fails.is_empty() {
+        println!("\nall budgets met");
+    } else {
+        println!("\nover budget:");
+        for f in &fails {
+            println!("- {f}");
+        }
+        std::process::exit(1);
+    }
+}

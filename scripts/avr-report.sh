@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# ATmega328P: build the firmware (normal + stall-test), build the simavr harness, run the
+# emulation suite and the budget report (Markdown table on stdout).
+#
+#   scripts/avr-report.sh            # everything; exit 1 if a test fails or a budget is exceeded
+#   scripts/avr-report.sh report     # only build + budget report
+#   scripts/avr-report.sh test       # only build + emulation suite
+#
+# Needs: nightly with rust-src (pinned by examples/atmega328p/rust-toolchain.toml), gcc-avr,
+# avr-libc, binutils-avr (linker); for the harness: libclang-dev libelf-dev zlib1g-dev
+# libzstd-dev pkg-config (simavr-ffi builds simavr from source).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+fw=$root/examples/atmega328p
+harness=$root/examples/simavr-harness
+what=${1:-all}
+
+# the firmware crate's own toolchain file selects nightly; run cargo from inside it
+unset CARGO_TARGET_DIR RUSTUP_TOOLCHAIN
+(cd "$fw" && cargo build --release)
+(cd "$fw" && cargo build --release --features stall-test --target-dir target/stall)
+(cd "$harness" && cargo +stable build --release --bins --tests)
+
+export HULL_ELF=$fw/target/avr-none/release/hull.elf
+export HULL_STALL_ELF=$fw/target/stall/avr-none/release/hull.elf
+avr-size -A "$HULL_ELF" | grep -E '^\.(text|data|bss)' || true
+if avr-nm -C "$HULL_ELF" | grep -q 'core::fmt'; then
+  echo "core::fmt is linked into the firmware" >&2
+fi
+
+status=0
+if [ "$what" = all ] || [ "$what" = test ]; then
+  (cd "$harness" && cargo +stable test --release) || status=1
+fi
+if [ "$what" = all ] || [ "$what" = report ]; then
+  "$harness/target/release/report" "$HULL_ELF" || status=1
+fi
+exit $status
