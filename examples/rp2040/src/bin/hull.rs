@@ -1,0 +1,519 @@
+//! # `hull`: the hull controller on a Raspberry Pi Pico (RP2040)
+//!
+//! What it shows: the `hull-controller` core bound to real hardware. I2C0 is a bus target at
+//! 0x08 (spec §1). Its interrupt only moves bytes between the peripheral's FIFOs and
+//! `hull_controller::target::Target`; the main loop decodes and obeys whole frames
+//! (`Controller::handle`), runs the timers (`Controller::tick`, with `now` from the RP2040's
+//! microsecond timer in wrapping milliseconds), watches for a hung transaction
+//! (`Controller::watch_bus`), and installs each new response snapshot (`Controller::render`)
+//! while the bus is idle. Every protocol rule and timer comes from the core; this file holds
+//! only pins, peripherals and the interrupt.
+//!
+//! Wiring (Raspberry Pi Pico; full table and notes in this crate's README.md):
+//!
+//! | Pico pin | GPIO | function |
+//! |---|---|---|
+//! | 6 | GP4 | I2C0 SDA, to the master's SDA (Raspberry Pi pin 3) |
+//! | 7 | GP5 | I2C0 SCL, to the master's SCL (Raspberry Pi pin 5) |
+//! | 9, 10 | GP6, GP7 | PWM3 A/B: left / right track motor driver PWM |
+//! | 11, 12 | GP8, GP9 | PWM4 A/B: turret rotate / cannon elevate motor driver PWM |
+//! | 14, 15, 16, 17 | GP10–GP13 | direction of left, right, rotate, elevate (high = forward) |
+//! | 19, 20, 21, 22 | GP14–GP17 | laser, IR emitter, cannon trigger, front lights |
+//! | 24, 25 | GP18, GP19 | rear lights, battery relay |
+//! | 31 | GP26 / ADC0 | battery divider tap: battery + → 100 kΩ → ADC0 → 27 kΩ → AGND |
+//! | 3, 8, 13, 33, … | GND | common ground with the master and the motor drivers |
+//!
+//! Every output is active high and low from reset (the RP2040's pads come up pulled down).
+//!
+//! How to run: `rustup target add thumbv6m-none-eabi`, then in `examples/rp2040/`:
+//! `cargo build --release`, and `cargo run --release` to flash it and see the defmt log
+//! through a debug probe (probe-rs), or `elf2uf2-rs` onto a Pico in BOOTSEL mode (no log).
+//! From the Raspberry Pi: `i2cset -y 1 0x08 0x20 150` (tracks forward 50 %),
+//! `i2cget -y 1 0x08 0xf0` (status byte).
+
+#![no_std]
+#![no_main]
+
+use core::cell::RefCell;
+
+use critical_section::Mutex;
+use defmt_rtt as _;
+use panic_probe as _;
+
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m_rt::exception;
+use embedded_hal::digital::{OutputPin, PinState};
+use embedded_hal::pwm::SetDutyCycle;
+use fugit::MicrosDurationU32;
+use rp2040_hal as hal;
+
+use hal::adc::AdcPin;
+use hal::clocks::Clock;
+use hal::gpio::{bank0, DynPinId, FunctionI2C, FunctionSioInput, FunctionSioOutput, Pin};
+use hal::gpio::{PullDown, PullNone, PullUp};
+use hal::i2c::peripheral::Event;
+use hal::pac::{self, interrupt};
+use hal::pwm::{FreeRunning, Pwm3, Pwm4, Slice};
+
+use hull_controller::hw::{self, Motor, Output, ResetCause};
+use hull_controller::scale::{AdcRaw, AdcScale, Duty};
+use hull_controller::target::{Direction, ReadNotes, Target};
+use hull_controller::{Config, Controller, Instant};
+
+/// The second-stage bootloader for the Pico's W25Q16JV flash (boot ROM → XIP setup).
+#[link_section = ".boot2"]
+#[used]
+pub static BOOT2_FIRMWARE: [u8; 256] = rp2040_boot2::BOOT_LOADER_W25Q080;
+
+/// The Pico's crystal.
+const XOSC_HZ: u32 = 12_000_000;
+
+/// Battery divider, top resistor (battery + to ADC0).
+const R1_OHM: u32 = 100_000;
+/// Battery divider, bottom resistor (ADC0 to AGND).
+const R2_OHM: u32 = 27_000;
+/// The RP2040's ADC reference: ADC_VREF, the Pico's filtered 3.3 V rail. With R1 and R2,
+/// full scale (ADC0 at 3.3 V) is a 15.5 V battery: a 3S LiPo (12.6 V full) with margin.
+const ADC_VREF_MV: u16 = 3300;
+
+const ADC_SCALE: AdcScale = match AdcScale::new(ADC_VREF_MV, R1_OHM, R2_OHM) {
+    Some(s) => s,
+    None => panic!("battery divider out of AdcScale's range"),
+};
+
+/// The spec's configuration (spec §8, PROTOCOL.md) with this board's ADC scale.
+const CONFIG: Config = Config {
+    adc_scale: ADC_SCALE,
+    ..Config::DEFAULT
+};
+
+// Checked at compile time: `Controller::new` below cannot fail.
+const _: () = assert!(CONFIG.check().is_ok());
+
+/// PWM counter wrap: 255 steps, so the core's 8-bit duty is the compare value as it is
+/// (0 = always low, 255 = always high).
+const PWM_TOP: u16 = 254;
+/// 125 MHz / 24.5 / 255 = 20.0 kHz: above hearing, within what H-bridge drivers take.
+const PWM_DIV_INT: u8 = 24;
+/// The divider's fraction in 1/16: 8/16 = 0.5.
+const PWM_DIV_FRAC: u8 = 8;
+
+type Sda = Pin<bank0::Gpio4, FunctionI2C, PullUp>;
+type Scl = Pin<bank0::Gpio5, FunctionI2C, PullUp>;
+/// I2C0 in peripheral (target) mode, reporting rp2040-hal's `i2c::peripheral::Event`s.
+type I2cTarget = hal::I2C<pac::I2C0, (Sda, Scl), hal::i2c::Peripheral>;
+type OutPin = Pin<DynPinId, FunctionSioOutput, PullDown>;
+type BatteryPin = AdcPin<Pin<bank0::Gpio26, FunctionSioInput, PullNone>>;
+
+/// What the I2C interrupt and the main loop share.
+struct Bus {
+    /// `None` only while the main loop re-initialises the peripheral (inside a critical
+    /// section, so the interrupt never sees it).
+    i2c: Option<I2cTarget>,
+    target: Target,
+    /// A START or repeated START was seen; the next transfer tells its direction (the HAL
+    /// reports the direction with the first byte, the core wants it with the start).
+    start: bool,
+}
+
+static BUS: Mutex<RefCell<Option<Bus>>> = Mutex::new(RefCell::new(None));
+
+/// Runs `f` on the shared bus state in a (short) critical section.
+fn with_bus<R>(f: impl FnOnce(&mut Bus) -> R) -> Option<R> {
+    critical_section::with(|cs| BUS.borrow_ref_mut(cs).as_mut().map(f))
+}
+
+/// I2C0 as a target at the configured address.
+fn target_mode(i2c0: pac::I2C0, sda: Sda, scl: Scl, resets: &mut pac::RESETS) -> I2cTarget {
+    let i2c = hal::I2C::new_peripheral_event_iterator(i2c0, sda, scl, resets, CONFIG.address);
+    // The HAL unmasks START_DET too. START_DET is set by every START on the bus, addressed
+    // to us or not, and the HAL's event iterator consumes it only when idle: a repeated
+    // START of another device's transaction would keep the interrupt firing until that
+    // transaction's STOP. The iterator reads the raw status, so it still reports `Start`;
+    // it just does so on the next RX, read-request or STOP interrupt.
+    //
+    // SAFETY: IC_INTR_MASK only selects which flags raise I2C0_IRQ; no other code writes it.
+    // In this register a field's `disabled` means "mask disabled", i.e. the flag interrupts.
+    unsafe {
+        (*pac::I2C0::ptr()).ic_intr_mask().write_with_zero(|w| {
+            w.m_rd_req().disabled();
+            w.m_rx_full().disabled();
+            w.m_stop_det().disabled();
+            w
+        });
+    }
+    i2c
+}
+
+impl Bus {
+    /// Moves bytes between I2C0's FIFOs and the target until the peripheral has no event.
+    /// No decoding, formatting or output update happens here.
+    fn serve(&mut self) {
+        let Some(i2c) = self.i2c.as_mut() else {
+            return;
+        };
+        while let Some(event) = i2c.next_event() {
+            match event {
+                Event::Start | Event::Restart => self.start = true,
+                Event::TransferWrite => {
+                    if core::mem::take(&mut self.start) {
+                        self.target.start(Direction::Write);
+                    }
+                    for byte in &mut *i2c {
+                        self.target.write(byte);
+                    }
+                }
+                Event::TransferRead => {
+                    if core::mem::take(&mut self.start) {
+                        self.target.start(Direction::Read);
+                    }
+                    // The master waits (SCL held low) until the first byte is in the TX FIFO;
+                    // `write` also clears the read request, which releases the clock.
+                    let first = self.target.peek_read();
+                    if i2c.write(&[first]) == 1 {
+                        self.target.advance_read();
+                    }
+                    // Then fill the FIFO while the master clocks that byte out (22 µs at
+                    // 400 kHz), so the rest of the response and its PEC go out without
+                    // another stretch. Bytes the master does not read are discarded by the
+                    // peripheral at the end of the transfer (RP2040 datasheet §4.3.10.3,
+                    // "bulk transfers"); past the PEC the target serves 0x00.
+                    let mut more = [0u8; 15];
+                    let n = usize::from(i2c.tx_fifo_available()).min(more.len());
+                    for slot in more.iter_mut().take(n) {
+                        *slot = self.target.peek_read();
+                        self.target.advance_read();
+                    }
+                    i2c.write(&more[..n]);
+                }
+                Event::Stop => {
+                    self.start = false;
+                    self.target.stop();
+                }
+            }
+        }
+    }
+
+    /// Resets I2C0 and sets it up again (PROTOCOL.md §3: a hung transaction).
+    fn reinit(&mut self, resets: &mut pac::RESETS) {
+        if let Some(i2c) = self.i2c.take() {
+            let (block, (sda, scl)) = i2c.free(resets);
+            self.i2c = Some(target_mode(block, sda, scl, resets));
+        }
+        self.start = false;
+    }
+}
+
+#[interrupt]
+fn I2C0_IRQ() {
+    critical_section::with(|cs| {
+        if let Some(bus) = BUS.borrow_ref_mut(cs).as_mut() {
+            bus.serve();
+        }
+    });
+    // Wake the main loop's `wfe` at once: a frame may be waiting (an E-stop acts now).
+    cortex_m::asm::sev();
+}
+
+/// The 1 kHz tick that wakes the main loop when the bus is quiet.
+#[exception]
+fn SysTick() {}
+
+/// The pins and peripherals the core drives: `hull_controller::hw::Hardware`.
+struct Board {
+    /// Slice 3: channel A left track (GP6), B right track (GP7).
+    tracks: Slice<Pwm3, FreeRunning>,
+    /// Slice 4: channel A turret rotate (GP8), B cannon elevate (GP9).
+    turret: Slice<Pwm4, FreeRunning>,
+    /// Direction pins in `Motor::ALL` order.
+    dir: [OutPin; 4],
+    /// Switched outputs in `Output::ALL` order.
+    out: [OutPin; 6],
+    adc: hal::Adc,
+    battery: BatteryPin,
+    watchdog: hal::Watchdog,
+}
+
+impl hw::Motors for Board {
+    fn drive(&mut self, motor: Motor, duty: Duty) {
+        if let Some(pin) = self.dir.get_mut(motor as usize) {
+            let Ok(()) = pin.set_state(PinState::from(duty.is_forward()));
+        }
+        let compare = u16::from(duty.magnitude());
+        let Ok(()) = match motor {
+            Motor::Left => self.tracks.channel_a.set_duty_cycle(compare),
+            Motor::Right => self.tracks.channel_b.set_duty_cycle(compare),
+            Motor::Rotate => self.turret.channel_a.set_duty_cycle(compare),
+            Motor::Elevate => self.turret.channel_b.set_duty_cycle(compare),
+        };
+    }
+}
+
+impl hw::Outputs for Board {
+    fn set(&mut self, output: Output, on: bool) {
+        if let Some(pin) = self.out.get_mut(output as usize) {
+            let Ok(()) = pin.set_state(PinState::from(on));
+        }
+    }
+}
+
+impl hw::BatteryAdc for Board {
+    fn sample(&mut self) -> Option<AdcRaw> {
+        // One conversion: 96 ADC clocks at 48 MHz, 2 µs. The RP2040's ADC is 12-bit and the
+        // core's `AdcRaw` 10-bit (spec §6.2 divides by 1023), so the two low bits go.
+        let raw12 = self.adc.read(&mut self.battery).ok()?;
+        AdcRaw::new(raw12 >> 2)
+    }
+}
+
+impl hw::PositionSource for Board {}
+
+impl hw::GpsSource for Board {}
+
+impl hw::Watchdog for Board {
+    fn feed(&mut self) {
+        self.watchdog.feed();
+    }
+}
+
+/// Why the chip last reset. WATCHDOG.REASON survives a watchdog reset and is cleared by a
+/// chip-level one; CHIP_RESET tells the chip-level causes apart.
+fn reset_cause(watchdog: &pac::WATCHDOG, chip: &pac::VREG_AND_CHIP_RESET) -> ResetCause {
+    let reason = watchdog.reason().read();
+    let chip = chip.chip_reset().read();
+    if reason.timer().bit_is_set() {
+        ResetCause::Watchdog
+    } else if chip.had_run().bit_is_set() || chip.had_psm_restart().bit_is_set() {
+        // The RUN pin (a reset button), or a debugger's reset through the debug port.
+        ResetCause::External
+    } else {
+        // Power on; the RP2040's brown-out detector also reports as HAD_POR. A forced
+        // watchdog reset (REASON.FORCE, software) lands here too: the core has no variant
+        // for it, and this firmware never forces one.
+        ResetCause::PowerOn
+    }
+}
+
+/// Milliseconds since boot from the 64-bit microsecond timer, wrapping as the core expects.
+fn now(timer: &hal::Timer) -> Instant {
+    Instant::from_millis((timer.get_counter().ticks() / 1000) as u32)
+}
+
+#[hal::entry]
+fn main() -> ! {
+    let Some(mut pac) = pac::Peripherals::take() else {
+        defmt::panic!("peripherals already taken");
+    };
+    let Some(core) = pac::CorePeripherals::take() else {
+        defmt::panic!("core peripherals already taken");
+    };
+
+    // Before anything touches the watchdog.
+    let reset_cause = reset_cause(&pac.WATCHDOG, &pac.VREG_AND_CHIP_RESET);
+
+    let mut watchdog = hal::Watchdog::new(pac.WATCHDOG);
+    let Ok(clocks) = hal::clocks::init_clocks_and_plls(
+        XOSC_HZ,
+        pac.XOSC,
+        pac.CLOCKS,
+        pac.PLL_SYS,
+        pac.PLL_USB,
+        &mut pac.RESETS,
+        &mut watchdog,
+    ) else {
+        defmt::panic!("clock setup failed");
+    };
+    // The hardware watchdog (spec §8: 1 s), from boot on. It is fed only from
+    // `hw::Watchdog::feed`, which the core calls while its supervisor allows.
+    watchdog.start(MicrosDurationU32::millis(u32::from(
+        CONFIG.watchdog_timeout_ms,
+    )));
+
+    let sio = hal::Sio::new(pac.SIO);
+    let pins = hal::gpio::Pins::new(
+        pac.IO_BANK0,
+        pac.PADS_BANK0,
+        sio.gpio_bank0,
+        &mut pac.RESETS,
+    );
+
+    // Outputs: driven low before anything else happens (they are pulled down from reset).
+    let low = PinState::Low;
+    let dir = [
+        pins.gpio10
+            .into_push_pull_output_in_state(low)
+            .into_dyn_pin(),
+        pins.gpio11
+            .into_push_pull_output_in_state(low)
+            .into_dyn_pin(),
+        pins.gpio12
+            .into_push_pull_output_in_state(low)
+            .into_dyn_pin(),
+        pins.gpio13
+            .into_push_pull_output_in_state(low)
+            .into_dyn_pin(),
+    ];
+    let out = [
+        pins.gpio14
+            .into_push_pull_output_in_state(low)
+            .into_dyn_pin(), // laser
+        pins.gpio15
+            .into_push_pull_output_in_state(low)
+            .into_dyn_pin(), // IR
+        pins.gpio16
+            .into_push_pull_output_in_state(low)
+            .into_dyn_pin(), // cannon
+        pins.gpio17
+            .into_push_pull_output_in_state(low)
+            .into_dyn_pin(), // front lights
+        pins.gpio18
+            .into_push_pull_output_in_state(low)
+            .into_dyn_pin(), // rear lights
+        pins.gpio19
+            .into_push_pull_output_in_state(low)
+            .into_dyn_pin(), // relay
+    ];
+
+    // Motor PWM at duty 0 before the pins are handed to the slices.
+    let slices = hal::pwm::Slices::new(pac.PWM, &mut pac.RESETS);
+    let mut tracks = slices.pwm3;
+    tracks.set_top(PWM_TOP);
+    tracks.set_div_int(PWM_DIV_INT);
+    tracks.set_div_frac(PWM_DIV_FRAC);
+    let Ok(()) = tracks.channel_a.set_duty_cycle(0);
+    let Ok(()) = tracks.channel_b.set_duty_cycle(0);
+    tracks.channel_a.output_to(pins.gpio6);
+    tracks.channel_b.output_to(pins.gpio7);
+    tracks.enable();
+    let mut turret = slices.pwm4;
+    turret.set_top(PWM_TOP);
+    turret.set_div_int(PWM_DIV_INT);
+    turret.set_div_frac(PWM_DIV_FRAC);
+    let Ok(()) = turret.channel_a.set_duty_cycle(0);
+    let Ok(()) = turret.channel_b.set_duty_cycle(0);
+    turret.channel_a.output_to(pins.gpio8);
+    turret.channel_b.output_to(pins.gpio9);
+    turret.enable();
+
+    let adc = hal::Adc::new(pac.ADC, &mut pac.RESETS);
+    let Ok(battery) = AdcPin::new(pins.gpio26.into_floating_input()) else {
+        defmt::panic!("GP26 is not an ADC pin");
+    };
+
+    let timer = hal::Timer::new(pac.TIMER, &mut pac.RESETS, &clocks);
+
+    let mut board = Board {
+        tracks,
+        turret,
+        dir,
+        out,
+        adc,
+        battery,
+        watchdog,
+    };
+
+    let Ok(mut controller) = Controller::new(CONFIG, reset_cause) else {
+        defmt::panic!("configuration rejected"); // ruled out at compile time above
+    };
+    controller.apply(&mut board);
+    defmt::info!(
+        "hull controller at {=u8:#x}, reset cause {}, battery scale {} mV x ({} + {}) / {}",
+        CONFIG.address,
+        reset_cause,
+        ADC_VREF_MV,
+        R1_OHM,
+        R2_OHM,
+        R2_OHM
+    );
+
+    let target = Target::new(CONFIG.address, controller.render());
+    let sda: Sda = pins.gpio4.reconfigure();
+    let scl: Scl = pins.gpio5.reconfigure();
+    let i2c = target_mode(pac.I2C0, sda, scl, &mut pac.RESETS);
+    critical_section::with(|cs| {
+        BUS.borrow(cs).replace(Some(Bus {
+            i2c: Some(i2c),
+            target,
+            start: false,
+        }));
+    });
+    // SAFETY: the handler only touches `BUS`, which is initialised above.
+    unsafe { pac::NVIC::unmask(pac::Interrupt::I2C0_IRQ) };
+
+    // Wake-up tick for the main loop: 1 ms, the resolution of `now`.
+    let mut syst = core.SYST;
+    syst.set_clock_source(SystClkSource::Core);
+    syst.set_reload(clocks.system_clock.freq().to_Hz() / 1000 - 1);
+    syst.clear_current();
+    syst.enable_interrupt();
+    syst.enable_counter();
+
+    let mut resets = pac.RESETS;
+    // Something may have changed since the installed snapshot was rendered.
+    let mut dirty = true;
+    let mut next_due = now(&timer);
+    let mut stall_reported = false;
+
+    loop {
+        let now = now(&timer);
+
+        // I2C timeout (PROTOCOL.md §3): check and abandon in one critical section, so a
+        // transaction that ends meanwhile is never the one abandoned.
+        let timed_out = with_bus(|bus| {
+            let hung = controller.watch_bus(now, bus.target.open_transaction());
+            if hung {
+                bus.target.abandon();
+                bus.reinit(&mut resets);
+            }
+            hung
+        })
+        .unwrap_or(false);
+        if timed_out {
+            defmt::warn!(
+                "I2C transaction open {=u16} ms: abandoned, I2C0 reset",
+                CONFIG.i2c_timeout_ms
+            );
+        }
+
+        // Periodic work (motor ramps, cannon, blink, battery); feeds the watchdog when allowed.
+        if now.reached(next_due) {
+            dirty = true;
+        }
+        controller.tick(now, &mut board);
+        next_due = controller.poll_at(now);
+        if controller.stalled() && !stall_reported {
+            stall_reported = true;
+            defmt::error!("main loop stalled: watchdog feed withheld, reset follows");
+        }
+
+        let notes = with_bus(|bus| bus.target.take_notes()).unwrap_or_default();
+        if notes != ReadNotes::default() {
+            controller.notes(notes);
+            dirty = true;
+        }
+
+        while let Some(frame) = with_bus(|bus| bus.target.take_frame()).flatten() {
+            let outcome = controller.handle(now, &frame, &mut board);
+            dirty = true;
+            defmt::debug!("{=[u8]:#04x} -> {}", frame.kept(), outcome);
+        }
+
+        // A new snapshot only between transactions, so no read is served half old, half new;
+        // rendered outside the critical section, installed inside it.
+        dirty |= timed_out;
+        if dirty && with_bus(|bus| bus.target.is_idle()) == Some(true) {
+            let responses = controller.render();
+            let installed = with_bus(|bus| {
+                let idle = bus.target.is_idle();
+                if idle {
+                    bus.target.install(&responses);
+                }
+                idle
+            });
+            dirty = installed != Some(true);
+        }
+
+        // Sleep until the I2C interrupt (it signals with `sev`) or the next 1 ms tick.
+        cortex_m::asm::wfe();
+    }
+}
