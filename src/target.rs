@@ -397,12 +397,17 @@ impl Target {
     fn close_write(&mut self) {
         let frame = self.rx;
         self.rx = RawFrame::default();
-        if let Ok(wire::Frame {
-            command: Command::Select(q),
-            ..
-        }) = frame.decode(self.address)
-        {
-            self.selected = q;
+        // Only a query code can decode to `Select` (`wire::decode`): skip the full decode for
+        // every other frame, which keeps the board's interrupt short.
+        let query_code = matches!(frame.kept().first(), Some(&c) if Query::from_code(c).is_some());
+        if query_code {
+            if let Ok(wire::Frame {
+                command: Command::Select(q),
+                ..
+            }) = frame.decode(self.address)
+            {
+                self.selected = q;
+            }
         }
         if frame.is_empty() {
             return;
