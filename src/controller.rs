@@ -122,8 +122,9 @@ pub struct Controller {
     position: Position,
     gps: Gps,
     error_latched: bool,
-    /// The snapshot generation rendered last when the error latched (it does not show it).
-    error_generation: u8,
+    /// Errors latched so far (wrapping): a status read clears the latch only when the snapshot
+    /// it read had seen every one of them.
+    error_epoch: u8,
     last_error: ErrorCode,
     generation: u8,
     counters: Counters,
@@ -163,7 +164,7 @@ impl Controller {
             position: Position::default(),
             gps: Gps::default(),
             error_latched: watchdog,
-            error_generation: 0,
+            error_epoch: watchdog as u8,
             last_error: if watchdog {
                 ErrorCode::WatchdogReset
             } else {
@@ -200,7 +201,7 @@ impl Controller {
 
     fn latch_error(&mut self, code: ErrorCode) {
         self.error_latched = true;
-        self.error_generation = self.generation;
+        self.error_epoch = self.error_epoch.wrapping_add(1);
         self.last_error = code;
     }
 
@@ -333,12 +334,10 @@ impl Controller {
     }
 
     /// Takes note of what reads did: a status read clears the latched error unless an error
-    /// latched after the snapshot that was read (PROTOCOL.md §4).
+    /// latched after the snapshot that was read was rendered (PROTOCOL.md §4).
     pub fn notes(&mut self, notes: ReadNotes) {
-        if let Some(g) = notes.status_read {
-            if (g.wrapping_sub(self.error_generation) as i8) > 0 {
-                self.error_latched = false;
-            }
+        if notes.status_read == Some(self.error_epoch) {
+            self.error_latched = false;
         }
         self.counters.dropped = self.counters.dropped.saturating_add(notes.dropped as u16);
     }
@@ -500,6 +499,7 @@ impl Controller {
         };
         Responses {
             generation: self.generation,
+            error_epoch: self.error_epoch,
             status,
             status_cleared: self.status_active(),
             battery: battery.encode(),
@@ -1006,6 +1006,39 @@ mod tests {
         assert_eq!(wr(&mut h, t(1), &[0xF0], 1)[0] & 0x40, 0x40);
         assert_eq!(wr(&mut h, t(2), &[0xF0], 1)[0] & 0x40, 0);
         assert_eq!(wr(&mut h, t(3), &[0xEF], 16)[14], 7, "the code stays");
+    }
+
+    #[test]
+    fn a_status_read_clears_the_latch_however_many_renders_came_between() {
+        for renders in [1u32, 100, 127, 128, 200, 255, 256, 300] {
+            let mut h = hull();
+            h.write(t(1), &[0x99]);
+            for i in 0..renders {
+                h.tick(t(2 + i));
+            }
+            let now = t(2 + renders);
+            assert_eq!(wr(&mut h, now, &[0xF0], 1)[0] & 0x40, 0x40, "{renders}");
+            assert_eq!(wr(&mut h, now, &[0xF0], 1)[0] & 0x40, 0, "{renders}");
+        }
+    }
+
+    #[test]
+    fn an_error_after_the_rendered_snapshot_survives_the_read() {
+        let mut c = Controller::new(Config::DEFAULT, ResetCause::PowerOn).unwrap();
+        let mut b = Board::default();
+        let now = t(0);
+        c.handle(now, &RawFrame::new(&[0x99]), &mut b);
+        let mut target = Target::new(0x08, c.render());
+        // The master reads the status of that snapshot; meanwhile a second error latches.
+        target.start(Direction::Read);
+        assert_eq!(target.read_byte() & 0x40, 0x40);
+        target.stop();
+        c.handle(now, &RawFrame::new(&[0x20]), &mut b);
+        c.notes(target.take_notes());
+        assert!(
+            c.status().contains(Status::ERROR_STATE),
+            "the newer error stays"
+        );
     }
 
     #[test]

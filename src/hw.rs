@@ -121,4 +121,6 @@ pub enum ResetCause {
     BrownOut = 2,
     /// 3: the hardware watchdog: the main loop stalled (spec §9.1).
     Watchdog = 3,
+    /// 4: a reset the firmware asked for (e.g. the RP2040's forced watchdog reset).
+    Software = 4,
 }

@@ -115,8 +115,11 @@ impl RawFrame {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Responses {
-    /// Generation of this snapshot (wrapping).
+    /// Generation of this snapshot (wrapping; informational).
     pub generation: u8,
+    /// How many errors had latched when this snapshot was rendered (wrapping). A status read
+    /// reports it, so the controller clears only the errors that read showed.
+    pub error_epoch: u8,
     /// The status byte.
     pub status: Status,
     /// The status byte once its latched error is cleared.
@@ -145,6 +148,7 @@ impl Default for Responses {
     fn default() -> Self {
         Responses {
             generation: 0,
+            error_epoch: 0,
             status: Status::empty(),
             status_cleared: Status::empty(),
             battery: [0; 5],
@@ -162,7 +166,8 @@ impl Default for Responses {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ReadNotes {
-    /// The generation of the snapshot whose status byte was last read, if one was.
+    /// The [`Responses::error_epoch`] of the snapshot whose status byte was last read, if one
+    /// was.
     pub status_read: Option<u8>,
     /// Reads of 0xEF completed.
     pub all_sensors_reads: u8,
@@ -326,6 +331,15 @@ impl Target {
         self.read_pos = self.read_pos.saturating_add(1);
     }
 
+    /// Bytes of the current read still to come before the 0x00 padding: the rest of the
+    /// response and its PEC byte; 0 outside a read. A board with a transmit FIFO fills this many.
+    pub fn read_remaining(&self) -> usize {
+        if self.phase != Phase::Reading {
+            return 0;
+        }
+        (self.read_len() + 1).saturating_sub(self.read_pos as usize)
+    }
+
     /// [`Target::peek_read`] then [`Target::advance_read`]. Outside a read, 0x00.
     pub fn read_byte(&mut self) -> u8 {
         if self.phase != Phase::Reading {
@@ -440,7 +454,7 @@ impl Target {
 
     fn note_status_read(&mut self) {
         self.status_was_read = true;
-        self.notes.status_read = Some(self.responses.generation);
+        self.notes.status_read = Some(self.responses.error_epoch);
     }
 
     /// The next frame for the main loop, oldest first.
@@ -504,6 +518,7 @@ mod tests {
     fn snapshot() -> Responses {
         Responses {
             generation: 1,
+            error_epoch: 1,
             status: Status::ERROR_STATE | Status::CANNON_READY,
             status_cleared: Status::CANNON_READY,
             battery: [1, 2, 3, 4, 5],
@@ -568,6 +583,25 @@ mod tests {
         assert_eq!(t.take_frame().unwrap().kept(), &[0x20, 150]);
         assert_eq!(t.take_frame().unwrap().kept(), &[0x00]);
         assert_eq!(t.take_frame(), None, "address-only probes are not queued");
+    }
+
+    #[test]
+    fn read_remaining_counts_response_and_pec() {
+        let mut t = Target::new(0x08, snapshot());
+        assert_eq!(t.read_remaining(), 0);
+        write(&mut t, &[0xE1]);
+        t.start(Direction::Read);
+        assert_eq!(t.read_remaining(), 5);
+        t.read_byte();
+        assert_eq!(t.read_remaining(), 4);
+        for _ in 0..6 {
+            t.read_byte();
+        }
+        assert_eq!(t.read_remaining(), 0);
+        t.stop();
+        write(&mut t, &[0xF4]);
+        t.start(Direction::Read);
+        assert_eq!(t.read_remaining(), 4, "extension: ext_len + PEC");
     }
 
     #[test]

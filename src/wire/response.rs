@@ -714,7 +714,7 @@ pub struct CountersReport {
     pub link_losses: u16,
     /// Frames dropped (target queue full).
     pub dropped: u16,
-    /// Reset cause: 0 power-on, 1 external, 2 brown-out, 3 watchdog.
+    /// Reset cause: 0 power-on, 1 external, 2 brown-out, 3 watchdog, 4 software.
     pub reset_cause: u8,
     /// Watchdog resets seen (this boot's cause; counts are not kept across resets).
     pub watchdog_resets: u8,
