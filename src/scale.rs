@@ -16,17 +16,21 @@ pub const fn div_rem(n: u32, d: u32) -> (u32, u32) {
     if d == 0 || d > 1 << 31 {
         return (u32::MAX, 0);
     }
-    // r < d ≤ 2^31 before each shift, so r << 1 fits.
+    // Shift n out of the top bit by bit: fixed one-bit shifts only (a shift by a variable
+    // amount is a loop on AVR). r < d ≤ 2^31 before each shift, so r << 1 fits.
+    let mut n = n;
     let mut q: u32 = 0;
     let mut r: u32 = 0;
-    let mut i = 32;
-    while i > 0 {
-        i -= 1;
-        r = (r << 1) | ((n >> i) & 1);
+    let mut i = 0;
+    while i < 32 {
+        r = (r << 1) | (n >> 31);
+        n <<= 1;
+        q <<= 1;
         if r >= d {
             r -= d;
-            q |= 1 << i;
+            q |= 1;
         }
+        i += 1;
     }
     (q, r)
 }

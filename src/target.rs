@@ -68,6 +68,7 @@ impl RawFrame {
     }
 
     /// Appends a byte.
+    #[inline]
     pub fn push(&mut self, b: u8) {
         if let Some(slot) = self.bytes.get_mut(self.len as usize) {
             *slot = b;
@@ -258,6 +259,7 @@ impl Target {
     }
 
     /// START or repeated START with our address.
+    #[inline]
     pub fn start(&mut self, dir: Direction) {
         match self.phase {
             Phase::Idle => {
@@ -276,7 +278,7 @@ impl Target {
         match dir {
             Direction::Write => {
                 self.phase = Phase::Writing;
-                self.rx = RawFrame::default();
+                self.rx.len = 0;
                 self.write_pec = Pec::new().update(write_address(self.address));
             }
             Direction::Read => {
@@ -294,6 +296,7 @@ impl Target {
     }
 
     /// The master wrote `b`. Ignored outside a write.
+    #[inline]
     pub fn write(&mut self, b: u8) {
         if self.phase == Phase::Writing {
             self.rx.push(b);
@@ -303,6 +306,7 @@ impl Target {
 
     /// The next byte of the read, without advancing: cheap enough to answer before releasing
     /// the clock. Follow it with [`Target::advance_read`].
+    #[inline]
     pub fn peek_read(&self) -> u8 {
         let i = self.read_pos as usize;
         let len = self.read_len();
@@ -316,6 +320,7 @@ impl Target {
     }
 
     /// Counts the byte [`Target::peek_read`] gave as sent and updates the read's PEC.
+    #[inline]
     pub fn advance_read(&mut self) {
         if self.phase != Phase::Reading {
             return;
@@ -341,6 +346,7 @@ impl Target {
     }
 
     /// [`Target::peek_read`] then [`Target::advance_read`]. Outside a read, 0x00.
+    #[inline]
     pub fn read_byte(&mut self) -> u8 {
         if self.phase != Phase::Reading {
             return 0;
@@ -399,6 +405,7 @@ impl Target {
     }
 
     /// STOP.
+    #[inline]
     pub fn stop(&mut self) {
         match self.phase {
             Phase::Idle => {}
@@ -410,7 +417,7 @@ impl Target {
 
     fn close_write(&mut self) {
         let frame = self.rx;
-        self.rx = RawFrame::default();
+        self.rx.len = 0;
         // Only a query code can decode to `Select` (`wire::decode`): skip the full decode for
         // every other frame, which keeps the board's interrupt short.
         let query_code = matches!(frame.kept().first(), Some(&c) if Query::from_code(c).is_some());
@@ -496,7 +503,7 @@ impl Target {
 
     /// Abandons the open transaction (after an I2C timeout): its partial write is dropped.
     pub fn abandon(&mut self) {
-        self.rx = RawFrame::default();
+        self.rx.len = 0;
         self.phase = Phase::Idle;
     }
 

@@ -26,6 +26,8 @@ pub struct BatteryMonitor {
     len: u8,
     head: u8,
     sum: u32,
+    /// The moving average, computed once per sample (0 before the first).
+    average: u16,
     fault: bool,
     ticker: Ticker,
     /// A check came due but the ADC had no conversion ready: try at the next poll.
@@ -40,6 +42,7 @@ impl BatteryMonitor {
             len: 0,
             head: 0,
             sum: 0,
+            average: 0,
             fault: false,
             ticker: Ticker::new(interval),
             pending: false,
@@ -77,6 +80,7 @@ impl BatteryMonitor {
         self.sum += cv as u32;
         self.head = ((self.head as usize + 1) % WINDOW) as u8;
         self.len += 1;
+        self.average = div_round(self.sum, self.len as u16) as u16;
     }
 
     fn update_fault(&mut self, config: &Config) -> Option<BatteryEvent> {
@@ -97,7 +101,7 @@ impl BatteryMonitor {
         if self.len == 0 {
             None
         } else {
-            Some(div_round(self.sum, self.len as u16) as u16)
+            Some(self.average)
         }
     }
 

@@ -1,10 +1,32 @@
 //! SMBus Packet Error Code (PROTOCOL.md §5): CRC-8, polynomial 0x07, initial value 0,
 //! no reflection, no final XOR (`CRC-8/SMBUS`, check value 0xF4).
 //!
-//! Computed bit by bit: a 256-byte table would be copied into the ATmega328P's 2 KB of SRAM.
+//! Computed a nibble at a time from a 16-entry table: a 256-byte table would be copied into
+//! the ATmega328P's 2 KB of SRAM, and bit by bit costs eight shifts and tests per byte.
 
 /// The CRC-8/SMBUS polynomial, x⁸ + x² + x + 1.
 pub const POLY: u8 = 0x07;
+
+/// CRC of each high nibble `n` (as `n << 4`, then four shifts), so a byte takes two lookups.
+const NIBBLE: [u8; 16] = {
+    let mut t = [0u8; 16];
+    let mut n = 0;
+    while n < 16 {
+        let mut crc = (n as u8) << 4;
+        let mut i = 0;
+        while i < 4 {
+            crc = if crc & 0x80 != 0 {
+                (crc << 1) ^ POLY
+            } else {
+                crc << 1
+            };
+            i += 1;
+        }
+        t[n] = crc;
+        n += 1;
+    }
+    t
+};
 
 /// A running PEC over the bytes of one transaction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -18,17 +40,11 @@ impl Pec {
     }
 
     /// Feeds one byte.
+    #[inline]
     pub const fn update(self, byte: u8) -> Pec {
-        let mut crc = self.0 ^ byte;
-        let mut i = 0;
-        while i < 8 {
-            crc = if crc & 0x80 != 0 {
-                (crc << 1) ^ POLY
-            } else {
-                crc << 1
-            };
-            i += 1;
-        }
+        let crc = self.0 ^ byte;
+        let crc = (crc << 4) ^ NIBBLE[(crc >> 4) as usize];
+        let crc = (crc << 4) ^ NIBBLE[(crc >> 4) as usize];
         Pec(crc)
     }
 
@@ -74,6 +90,26 @@ mod tests {
     #[test]
     fn check_value() {
         assert_eq!(Pec::new().update_all(b"123456789").value(), 0xF4);
+    }
+
+    #[test]
+    fn nibble_table_matches_bitwise() {
+        fn bitwise(mut crc: u8, byte: u8) -> u8 {
+            crc ^= byte;
+            for _ in 0..8 {
+                crc = if crc & 0x80 != 0 {
+                    (crc << 1) ^ POLY
+                } else {
+                    crc << 1
+                };
+            }
+            crc
+        }
+        for crc in 0..=255u8 {
+            for byte in [0u8, 1, 0x55, 0x80, 0xAA, 0xFF, crc] {
+                assert_eq!(Pec(crc).update(byte).value(), bitwise(crc, byte));
+            }
+        }
     }
 
     #[test]
