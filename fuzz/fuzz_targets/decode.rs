@@ -1,0 +1,7 @@
+//! Raw bytes → `wire::decode` and `RawFrame::decode`: no panic, both agree, and a decoded
+//! command re-encodes (with and without PEC) to itself. See `hull_controller_fuzz::check_decode`.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| hull_controller_fuzz::check_decode(data));
