@@ -11,7 +11,9 @@ use crate::wire::Percent;
 /// Quotient and remainder of `n / d` by shift-and-subtract; `(u32::MAX, 0)` when `d` is 0 or
 /// above 2³¹ (no caller comes near).
 ///
-/// Small on an 8-bit MCU, where the compiler's `u32` division costs about 1.1 KB of flash.
+/// Small on an 8-bit MCU, where the compiler's `u32` division costs about 1.1 KB of flash;
+/// never inlined, so a firmware holds one copy.
+#[inline(never)]
 pub const fn div_rem(n: u32, d: u32) -> (u32, u32) {
     if d == 0 || d > 1 << 31 {
         return (u32::MAX, 0);
