@@ -3,7 +3,10 @@
 //!
 //! It shows the driver on real hardware: one command or query per run, typed values printed,
 //! optional PEC (`--pec`), and the spec's 20 ms command spacing kept by the driver
-//! (`with_spacing` on a monotonic clock, `wait_for_spacing` sleeping the thread).
+//! (`with_spacing` on a monotonic clock, `wait_for_spacing` sleeping the thread). The
+//! extension commands (`version`, `diag`, `counters`, `options`, `arm`, `disarm`, and
+//! `telemetry` with a telemetry set) first ask the controller what it supports (0xF2) and
+//! say so plainly when it lacks what they need.
 //!
 //! # Wiring
 //!
@@ -34,9 +37,20 @@
 //! cargo run --example pi_cli -- lights front blink
 //! cargo run --example pi_cli -- estop
 //! cargo run --example pi_cli -- resume
-//! cargo run --example pi_cli -- telemetry --watch   # 0xEF twice a second, Ctrl-C stops
+//! cargo run --example pi_cli -- telemetry --watch   # twice a second, Ctrl-C stops
+//! cargo run --example pi_cli -- version          # firmware, protocol, capabilities (0xF2)
+//! cargo run --example pi_cli -- diag             # the ASCII summary (0xF1)
+//! cargo run --example pi_cli -- counters         # frames, rejections, resets (0xF3)
+//! cargo run --example pi_cli -- options          # PEC mandatory, link timeout, arming (0xF4)
+//! cargo run --example pi_cli -- arm              # weapon arm / disarm (0x33)
 //! cargo run --example pi_cli -- --pec --bus /dev/i2c-1 --addr 0x08 status
 //! ```
+//!
+//! `telemetry` reads the extension telemetry set (0xE5, every field selected) when the
+//! controller has it, else Get All Sensors (0xEF). Finding out means writing 0xF2, a code the
+//! published reference firmware does not know and answers by stopping its periodic work for
+//! good (PROTOCOL.md §9): with that firmware, use `telemetry --v1` (0xEF only, no probe) and
+//! leave the extension commands alone.
 //!
 //! `help` lists everything. The user needs access to `/dev/i2c-1` (group `i2c`). The exit
 //! status is 0 on success, 1 on a bus or PEC error, 2 on a usage error.
@@ -46,8 +60,10 @@ use std::process::ExitCode;
 
 use embedded_hal::delay::DelayNs;
 use embedded_hal::i2c::I2c;
-use hull_controller::driver::{Clock, HullController, Paced};
-use hull_controller::wire::response::AllSensors;
+use hull_controller::driver::{Clock, Error, HullController, Paced};
+use hull_controller::wire::response::{
+    AllSensors, Capabilities, CountersReport, Options, TelemetryFields, TelemetryReport, Version,
+};
 use hull_controller::wire::{Axis, Light, LightMode, Status};
 
 const USAGE: &str = "\
@@ -64,14 +80,23 @@ commands:
   position                      X, Y (0xE1)
   cannon                        is the cannon ready (0xE2)
   gps                           GPS fix (0xE3)
-  telemetry [--watch [--interval MS] [--count N]]
-                                all sensors (0xEF), once or repeatedly
+  telemetry [--watch [--interval MS] [--count N]] [--v1]
+                                telemetry set (0xE5) if available, else all
+                                sensors (0xEF), once or repeatedly; --v1: 0xEF
+                                without probing (for the reference firmware)
   move PCT | turn PCT           tracks, -100..100 (0x20, 0x21)
   rotate PCT | elevate PCT      turret, -100..100 (0x10, 0x11)
   laser on|off | ir on|off      (0x30, 0x31)
   fire MS                       cannon pulse of 1..255 ms (0x32)
   lights front|rear off|on|blink   (0x40, 0x41)
   estop | resume                emergency stop / resume (0xFF)
+
+extensions (probed with 0xF2 first):
+  version                       firmware, protocol, capabilities (0xF2)
+  diag                          ASCII diagnostics (0xF1)
+  counters                      frames, rejections, timeouts, resets (0xF3)
+  options                       PEC mandatory, link timeout, arming (0xF4)
+  arm | disarm                  weapon arming (0x33)
   help                          this text";
 
 /// What the user asked for.
@@ -86,6 +111,7 @@ enum Cmd {
         watch: bool,
         interval_ms: u32,
         count: Option<u32>,
+        v1: bool,
     },
     Speed(Axis, i8),
     Laser(bool),
@@ -94,6 +120,11 @@ enum Cmd {
     Lights(Light, LightMode),
     EmergencyStop,
     Resume,
+    Version,
+    Diagnostics,
+    Counters,
+    Options,
+    Arm(bool),
     Help,
 }
 
@@ -170,11 +201,12 @@ fn parse(args: &[String]) -> Result<Cli, String> {
         "cannon" => Cmd::Cannon,
         "gps" => Cmd::Gps,
         "telemetry" => {
-            let (mut watch, mut interval_ms, mut count) = (false, 500, None);
+            let (mut watch, mut interval_ms, mut count, mut v1) = (false, 500, None, false);
             let mut i = rest.iter();
             while let Some(a) = i.next() {
                 match a.as_str() {
                     "--watch" => watch = true,
+                    "--v1" => v1 = true,
                     "--interval" => {
                         interval_ms = i
                             .next()
@@ -197,6 +229,7 @@ fn parse(args: &[String]) -> Result<Cli, String> {
                     watch,
                     interval_ms,
                     count,
+                    v1,
                 },
                 ..cli
             });
@@ -234,6 +267,12 @@ fn parse(args: &[String]) -> Result<Cli, String> {
         }
         "estop" => Cmd::EmergencyStop,
         "resume" => Cmd::Resume,
+        "version" => Cmd::Version,
+        "diag" => Cmd::Diagnostics,
+        "counters" => Cmd::Counters,
+        "options" => Cmd::Options,
+        "arm" => Cmd::Arm(true),
+        "disarm" => Cmd::Arm(false),
         "help" | "--help" | "-h" => Cmd::Help,
         other => return Err(format!("unknown command {other:?}")),
     };
@@ -281,6 +320,153 @@ fn telemetry_line(a: &AllSensors) -> String {
     s
 }
 
+/// The set flags of a capability word, by name.
+fn capability_names(c: Capabilities) -> String {
+    let names: Vec<&str> = c.iter_names().map(|(name, _)| name).collect();
+    if names.is_empty() {
+        "(none)".into()
+    } else {
+        names.join(" ")
+    }
+}
+
+fn on_off(b: bool) -> &'static str {
+    if b {
+        "on"
+    } else {
+        "off"
+    }
+}
+
+fn describe<E: std::fmt::Debug>(e: Error<E>) -> String {
+    match e {
+        Error::Unsupported(missing) => format!(
+            "the controller lacks {} (0xF2 capabilities): not sent",
+            capability_names(missing)
+        ),
+        other => other.to_string(),
+    }
+}
+
+fn version_line(v: &Version) -> String {
+    format!(
+        "firmware {}.{}.{}, protocol {}, capabilities {:#06x}: {}",
+        v.major,
+        v.minor,
+        v.patch,
+        v.protocol,
+        v.capabilities.bits(),
+        capability_names(v.capabilities)
+    )
+}
+
+fn counters_lines(c: &CountersReport) -> Vec<String> {
+    let cause = match c.reset_cause {
+        0 => "power-on",
+        1 => "external",
+        2 => "brown-out",
+        3 => "watchdog",
+        _ => "unknown",
+    };
+    vec![
+        format!(
+            "uptime {}.{:03} s, frames {}",
+            c.uptime_ms / 1000,
+            c.uptime_ms % 1000,
+            c.frames
+        ),
+        format!(
+            "rejected: unknown code {}, wrong length {}, out of range {}, PEC {}",
+            c.rejected[0], c.rejected[1], c.rejected[2], c.rejected[3]
+        ),
+        format!(
+            "ignored in E-stop {}, fire ignored {}, I2C timeouts {}, link losses {}, dropped {}",
+            c.ignored_in_estop, c.fire_ignored, c.bus_timeouts, c.link_losses, c.dropped
+        ),
+        format!(
+            "reset cause {} ({cause}), watchdog resets {}",
+            c.reset_cause, c.watchdog_resets
+        ),
+    ]
+}
+
+fn options_line(o: &Options) -> String {
+    let timeout = match o.link_timeout_ms {
+        0 => "off".to_string(),
+        ms => format!("{ms} ms"),
+    };
+    format!(
+        "PEC mandatory {}, link timeout {timeout}, arming required {}, armed {}, link lost {}",
+        on_off(o.pec_required),
+        on_off(o.arming_required),
+        if o.armed { "yes" } else { "no" },
+        if o.link_lost { "yes" } else { "no" },
+    )
+}
+
+/// One line of a telemetry set, with the fields it carries.
+fn telemetry_set_line(t: &TelemetryReport) -> String {
+    let mut s = String::new();
+    if let Some(ms) = t.uptime_ms {
+        let _ = write!(s, "up {:5}.{:03} s  ", ms / 1000, ms % 1000);
+    }
+    if let Some(cv) = t.battery_centivolts {
+        let _ = write!(s, "battery {} ", volts(cv));
+    }
+    if let Some(b) = t.battery_status {
+        let _ = write!(s, "{b:?}");
+    }
+    if t.battery_centivolts.is_some() || t.battery_status.is_some() {
+        s.push_str("  ");
+    }
+    if let Some(p) = t.position {
+        let _ = write!(s, "pos {},{}  ", p.x, p.y);
+    }
+    if let Some([l, r]) = t.tracks {
+        let _ = write!(s, "tracks L{l:+} R{r:+}  ");
+    }
+    if let Some([rot, elev]) = t.turret {
+        let _ = write!(s, "turret rot {rot:+} elev {elev:+}  ");
+    }
+    if let Some((fix, sats)) = t.gps_fix {
+        let _ = write!(s, "gps {fix:?} sats {sats}  ");
+    }
+    if let Some(e) = t.last_error {
+        let _ = write!(s, "last error {e}  ");
+    }
+    if let Some(ready) = t.cannon_ready {
+        let _ = write!(s, "cannon {}  ", if ready { "ready" } else { "not ready" });
+    }
+    if let Some(st) = t.status {
+        let _ = write!(s, "[{}]", flags(st));
+    }
+    s.trim_end().to_string()
+}
+
+/// Probes the controller (0xF2) so that an extension call it lacks fails with a clear
+/// message instead of going unanswered. `Err` for a plain v1 controller.
+fn probe<I, C, D>(
+    hull: &mut HullController<I, Paced<C>>,
+    delay: &mut D,
+    what: &str,
+) -> Result<Version, String>
+where
+    I: I2c,
+    C: Clock,
+    D: DelayNs,
+{
+    hull.wait_for_spacing(delay);
+    match hull.probe(delay).map_err(describe)? {
+        Some(v) => {
+            hull.wait_for_spacing(delay);
+            Ok(v)
+        }
+        None => Err(format!(
+            "{what}: no answer to 0xF2, a plain v1 controller without the extensions"
+        )),
+    }
+}
+
 /// Runs one command, handing each line of output to `print`. Every transaction waits for
 /// the spacing first.
 fn run<I, C, D>(
@@ -294,7 +480,7 @@ where
     C: Clock,
     D: DelayNs,
 {
-    let err = |e: hull_controller::driver::Error<I::Error>| e.to_string();
+    let err = describe::<I::Error>;
     let mut out = String::new();
     hull.wait_for_spacing(delay);
     match *cmd {
@@ -342,20 +528,52 @@ where
             watch,
             interval_ms,
             count,
+            v1,
         } => {
+            // The telemetry set when the controller has one (every field selected: another
+            // master may have chosen fewer), else 0xEF.
+            let set = if v1 {
+                false
+            } else {
+                let v = hull.probe(delay).map_err(err)?;
+                hull.wait_for_spacing(delay);
+                match v {
+                    Some(v) if v.capabilities.contains(Capabilities::TELEMETRY) => {
+                        hull.select_telemetry(TelemetryFields::all()).map_err(err)?;
+                        hull.wait_for_spacing(delay);
+                        true
+                    }
+                    _ => {
+                        print("no telemetry set on this controller: reading 0xEF");
+                        false
+                    }
+                }
+            };
             // Once, N times, or until Ctrl-C; each line printed as it comes.
             let n = if watch { count } else { Some(1) };
             let mut i = 0u32;
+            let mut last_uptime = None;
             while n.map_or(true, |n| i < n) {
                 if i > 0 {
                     delay.delay_ms(interval_ms);
                     hull.wait_for_spacing(delay);
                 }
-                let a = hull.all_sensors().map_err(err)?;
-                if i > 0 && a.sequence == 0 {
-                    print("controller rebooted (sequence 0)");
+                if set {
+                    let t = hull.telemetry(delay).map_err(err)?;
+                    if let (Some(before), Some(now)) = (last_uptime, t.uptime_ms) {
+                        if now < before {
+                            print("controller rebooted (uptime went back)");
+                        }
+                    }
+                    last_uptime = t.uptime_ms;
+                    print(&telemetry_set_line(&t));
+                } else {
+                    let a = hull.all_sensors().map_err(err)?;
+                    if i > 0 && a.sequence == 0 {
+                        print("controller rebooted (sequence 0)");
+                    }
+                    print(&telemetry_line(&a));
                 }
-                print(&telemetry_line(&a));
                 i += 1;
             }
         }
@@ -396,6 +614,47 @@ where
                 return Err("still in E-stop: a voltage fault holds the latch".into());
             }
             out.push_str("resumed: targets stay 0 until new commands");
+        }
+        Cmd::Version => match hull.version(delay).map_err(err)? {
+            Some(v) => out.push_str(&version_line(&v)),
+            None => out.push_str(
+                "no answer to 0xF2: a plain v1 controller (protocol v1 only, no extensions)",
+            ),
+        },
+        Cmd::Diagnostics => {
+            probe(hull, delay, "diag")?;
+            let text = hull.diagnostics(delay).map_err(err)?;
+            let _ = write!(out, "diagnostics: {text}");
+        }
+        Cmd::Counters => {
+            probe(hull, delay, "counters")?;
+            let c = hull.counters(delay).map_err(err)?;
+            for line in counters_lines(&c) {
+                print(&line);
+            }
+        }
+        Cmd::Options => {
+            // A plain read first: if 0xF4 is still selected (the last query was 0xF4), it
+            // shows `link lost` as it is; writing the query would restore a lost link first.
+            let o = match hull.peek_options() {
+                Ok(o) => o,
+                Err(Error::NotReady) | Err(Error::Pec { .. }) => {
+                    probe(hull, delay, "options")?;
+                    hull.options(delay).map_err(err)?
+                }
+                Err(e) => return Err(err(e)),
+            };
+            out.push_str(&options_line(&o));
+        }
+        Cmd::Arm(on) => {
+            probe(hull, delay, if on { "arm" } else { "disarm" })?;
+            if on {
+                hull.arm().map_err(err)?;
+                out.push_str("armed (cannon and laser enabled while arming is required)");
+            } else {
+                hull.disarm().map_err(err)?;
+                out.push_str("disarmed");
+            }
         }
     }
     if !out.is_empty() {
@@ -472,9 +731,25 @@ mod tests {
             Ok(Cmd::Telemetry {
                 watch: true,
                 interval_ms: 500,
-                count: None
+                count: None,
+                v1: false,
             })
         );
+        assert_eq!(
+            cmd("telemetry --v1 --count 3 --watch"),
+            Ok(Cmd::Telemetry {
+                watch: true,
+                interval_ms: 500,
+                count: Some(3),
+                v1: true,
+            })
+        );
+        assert_eq!(cmd("version"), Ok(Cmd::Version));
+        assert_eq!(cmd("diag"), Ok(Cmd::Diagnostics));
+        assert_eq!(cmd("counters"), Ok(Cmd::Counters));
+        assert_eq!(cmd("options"), Ok(Cmd::Options));
+        assert_eq!(cmd("arm"), Ok(Cmd::Arm(true)));
+        assert_eq!(cmd("disarm"), Ok(Cmd::Arm(false)));
         assert_eq!(cmd(""), Ok(Cmd::Help));
         let cli = parse(&args("--pec --addr 0x09 --bus /dev/i2c-3 battery")).unwrap();
         assert_eq!(
@@ -497,6 +772,8 @@ mod tests {
             "move 5 6",
             "--addr 0x80 status",
             "telemetry --interval 5",
+            "version 2",
+            "arm now",
             "dance",
         ] {
             assert!(parse(&args(bad)).is_err(), "{bad}");
@@ -560,6 +837,7 @@ mod tests {
             watch: true,
             interval_ms: 20,
             count: Some(2),
+            v1: true,
         };
         let out = lines(&mut hull, &cmd).unwrap();
         assert_eq!(out.len(), 3, "{out:?}");
@@ -573,6 +851,166 @@ mod tests {
     fn fire_refuses_when_not_ready() {
         let mut hull = driver(&[Transaction::write_read(0x08, vec![0xE2], vec![0])]);
         assert!(lines(&mut hull, &Cmd::Fire(10)).is_err());
+        hull.destroy().done();
+    }
+
+    /// 0xF2 as this crate's controller answers: 0.1.0, protocol 1, `caps`.
+    fn version_script(caps: u16) -> Vec<Transaction> {
+        let [c0, c1] = caps.to_le_bytes();
+        vec![
+            Transaction::write(0x08, vec![0xF2]),
+            Transaction::read(0x08, vec![0xF2, b'H', b'C', 0, 1, 0, 1, c0, c1]),
+        ]
+    }
+
+    /// 0xF2 as a plain v1 controller answers: its status byte, then zeros, at every read.
+    fn v1_version_script() -> Vec<Transaction> {
+        let mut v = vec![Transaction::write(0x08, vec![0xF2])];
+        for _ in 0..3 {
+            v.push(Transaction::read(0x08, vec![0x21, 0, 0, 0, 0, 0, 0, 0, 0]));
+        }
+        v
+    }
+
+    #[test]
+    fn version_of_an_extended_and_of_a_v1_controller() {
+        let mut script = version_script(0x01FF);
+        script.extend(v1_version_script());
+        let mut hull = driver(&script);
+        let out = lines(&mut hull, &Cmd::Version).unwrap();
+        assert_eq!(out.len(), 1);
+        assert!(
+            out[0].starts_with("firmware 0.1.0, protocol 1, capabilities 0x01ff: PEC PARAMS_16"),
+            "{out:?}"
+        );
+        let out = lines(&mut hull, &Cmd::Version).unwrap();
+        assert!(out[0].contains("plain v1 controller"), "{out:?}");
+        hull.destroy().done();
+    }
+
+    #[test]
+    fn diag_counters_options_arm_disarm() {
+        let mut script = version_script(0x01FF);
+        let mut diag = vec![0xF1];
+        diag.extend_from_slice(b"HC0.1.0 S21 E0 B1201 U42");
+        diag.resize(32, 0);
+        script.push(Transaction::write(0x08, vec![0xF1]));
+        script.push(Transaction::read(0x08, diag));
+        script.extend(version_script(0x01FF));
+        let mut counters = vec![0xF3];
+        counters.extend_from_slice(&1500u32.to_le_bytes());
+        for w in [40u16, 1, 2, 3, 4, 5, 6, 7, 8, 9] {
+            counters.extend_from_slice(&w.to_le_bytes());
+        }
+        counters.extend_from_slice(&[3, 1]);
+        script.push(Transaction::write(0x08, vec![0xF3]));
+        script.push(Transaction::read(0x08, counters));
+        // options: the peek finds 0xF3 selected, so probe and write 0xF4.
+        script.push(Transaction::read(0x08, vec![0xF3, 0xDC, 5, 0, 0, 40, 0]));
+        script.extend(version_script(0x01FF));
+        script.push(Transaction::write(0x08, vec![0xF4]));
+        script.push(Transaction::read(0x08, vec![0xF4, 1, 0xF4, 1, 1, 0, 0]));
+        // options again: the peek finds 0xF4, which shows the link lost.
+        script.push(Transaction::read(0x08, vec![0xF4, 1, 0xF4, 1, 1, 0, 1]));
+        script.extend(version_script(0x01FF));
+        script.push(Transaction::write(0x08, vec![0x33, 1]));
+        script.extend(version_script(0x01FF));
+        script.push(Transaction::write(0x08, vec![0x33, 0]));
+        let mut hull = driver(&script);
+        assert_eq!(
+            lines(&mut hull, &Cmd::Diagnostics),
+            Ok(vec!["diagnostics: HC0.1.0 S21 E0 B1201 U42".to_string()])
+        );
+        let out = lines(&mut hull, &Cmd::Counters).unwrap();
+        assert_eq!(
+            out,
+            vec![
+                "uptime 1.500 s, frames 40",
+                "rejected: unknown code 1, wrong length 2, out of range 3, PEC 4",
+                "ignored in E-stop 5, fire ignored 6, I2C timeouts 7, link losses 8, dropped 9",
+                "reset cause 3 (watchdog), watchdog resets 1",
+            ]
+        );
+        assert_eq!(
+            lines(&mut hull, &Cmd::Options),
+            Ok(vec![
+                "PEC mandatory on, link timeout 500 ms, arming required on, armed no, link lost no"
+                    .to_string()
+            ])
+        );
+        assert!(lines(&mut hull, &Cmd::Options).unwrap()[0].ends_with("link lost yes"));
+        assert!(lines(&mut hull, &Cmd::Arm(true)).unwrap()[0].starts_with("armed"));
+        assert_eq!(
+            lines(&mut hull, &Cmd::Arm(false)),
+            Ok(vec!["disarmed".to_string()])
+        );
+        hull.destroy().done();
+    }
+
+    #[test]
+    fn extension_commands_say_what_the_controller_lacks() {
+        let mut script = v1_version_script();
+        script.extend(version_script(0x0001 | 0x0040)); // PEC and options, no arming
+        let mut hull = driver(&script);
+        let e = lines(&mut hull, &Cmd::Counters).unwrap_err();
+        assert!(e.contains("plain v1 controller"), "{e}");
+        let e = lines(&mut hull, &Cmd::Arm(true)).unwrap_err();
+        assert!(e.contains("lacks ARMING"), "{e}");
+        hull.destroy().done();
+    }
+
+    #[test]
+    fn telemetry_watch_uses_the_telemetry_set_when_there_is_one() {
+        let mut script = version_script(0x01FF);
+        script.push(Transaction::write(0x08, vec![0x50, 0xFF, 0x03]));
+        let set = |uptime: u32| {
+            let mut v = vec![0xE5, 0xFF, 0x03, 0x21, 0xB1, 0x04, 0, 0, 0, 0, 0];
+            v.extend_from_slice(&[0xCE, 50, 1, 0xFF, 2, 9, 0]);
+            v.extend_from_slice(&uptime.to_le_bytes());
+            v.push(1);
+            assert_eq!(v.len(), 23);
+            v
+        };
+        for up in [12_345u32, 12_845, 40] {
+            script.push(Transaction::write(0x08, vec![0xE5]));
+            script.push(Transaction::read(0x08, set(up)));
+        }
+        let mut hull = driver(&script);
+        let cmd = Cmd::Telemetry {
+            watch: true,
+            interval_ms: 500,
+            count: Some(3),
+            v1: false,
+        };
+        let out = lines(&mut hull, &cmd).unwrap();
+        assert_eq!(out.len(), 4, "{out:?}");
+        assert_eq!(
+            out[0],
+            "up    12.345 s  battery 12.01 V Ok  pos 0,0  tracks L-50 R+50  turret rot +1 elev -1  \
+             gps Fix3D sats 9  last error 0  cannon ready  [CANNON_READY BATTERY_RELAY]"
+        );
+        assert!(out[1].starts_with("up    12.845 s"), "{out:?}");
+        assert_eq!(out[2], "controller rebooted (uptime went back)");
+        assert!(out[3].starts_with("up     0.040 s"), "{out:?}");
+        hull.destroy().done();
+    }
+
+    #[test]
+    fn telemetry_falls_back_to_all_sensors_on_a_v1_controller() {
+        let mut script = v1_version_script();
+        let mut a = [0u8; 16];
+        a[15] = 5;
+        script.push(Transaction::write_read(0x08, vec![0xEF], a.to_vec()));
+        let mut hull = driver(&script);
+        let cmd = Cmd::Telemetry {
+            watch: false,
+            interval_ms: 500,
+            count: None,
+            v1: false,
+        };
+        let out = lines(&mut hull, &cmd).unwrap();
+        assert_eq!(out[0], "no telemetry set on this controller: reading 0xEF");
+        assert!(out[1].starts_with("seq   5"), "{out:?}");
         hull.destroy().done();
     }
 }

@@ -463,6 +463,478 @@ fn spacing_on_the_bus_clock() {
     assert!(d.status().is_ok());
 }
 
+// ---- Extensions (PROTOCOL.md §5–7) ----
+
+use hull_controller::driver::DiagnosticsText;
+use hull_controller::wire::response::{Capabilities, TelemetryFields};
+
+/// A `DelayNs` that lets the controller run: each delay advances the world's clock (rounded
+/// up to whole milliseconds) and records the call in ns.
+struct WorldDelay {
+    bus: Loopback,
+    calls: Vec<u32>,
+}
+
+impl WorldDelay {
+    fn new(bus: &Loopback) -> WorldDelay {
+        WorldDelay {
+            bus: bus.clone(),
+            calls: Vec::new(),
+        }
+    }
+}
+
+impl embedded_hal::delay::DelayNs for WorldDelay {
+    fn delay_ns(&mut self, ns: u32) {
+        self.calls.push(ns);
+        self.bus.advance(ns.div_ceil(1_000_000));
+    }
+}
+
+impl Loopback {
+    fn counters(&self) -> hull_controller::controller::Counters {
+        *self.world().hull.controller().counters()
+    }
+    fn options(&self) -> hull_controller::wire::response::Options {
+        self.world().hull.controller().options()
+    }
+}
+
+/// Every extension call against the controller, checked against its state.
+fn every_extension_call(pec: bool) {
+    let (mut d, bus) = driver(pec);
+    let mut delay = WorldDelay::new(&bus);
+
+    // Discovery.
+    assert_eq!(d.capabilities(), None);
+    let v = d
+        .probe(&mut delay)
+        .unwrap()
+        .expect("an extended controller");
+    assert_eq!(v, hull_controller::controller::VERSION);
+    assert_eq!(v.protocol, 1);
+    assert_eq!(v.capabilities.bits(), 0x01FF, "every extension");
+    assert_eq!(d.capabilities(), Some(Capabilities::all()));
+    assert_eq!(d.version(&mut delay).unwrap(), Some(v));
+    assert!(delay.calls.is_empty(), "answered at the first read");
+
+    // 16-bit speeds, applied at 1 %.
+    d.set_speed16_centi(Axis::Move, 5000).unwrap();
+    assert_eq!(bus.target(Axis::Move), 50);
+    d.set_speed16_centi(Axis::Turn, -2049).unwrap();
+    assert_eq!(bus.target(Axis::Turn), -20);
+    d.set_speed16_centi(Axis::Rotate, 10000).unwrap();
+    assert_eq!(bus.target(Axis::Rotate), 100);
+    d.set_speed16_centi(Axis::Elevate, -500).unwrap();
+    assert_eq!(bus.target(Axis::Elevate), -5);
+    assert_eq!(
+        d.set_speed16_centi(Axis::Move, 10001),
+        Err(Error::InvalidInputData)
+    );
+    assert_eq!(bus.target(Axis::Move), 50, "nothing sent");
+    bus.advance(100);
+
+    // Precise GPS: the board's 0xE3 fix in 0xE4's units.
+    let g = d.gps_precise(&mut delay).unwrap();
+    assert_eq!(
+        (g.lat_e7, g.lon_e7, g.alt_mm),
+        (515_200_000, -1_200_000, 35_000)
+    );
+    assert_eq!((g.fix, g.satellites), (FixType::Fix3D, 9));
+
+    // Telemetry: every field by default (the driver reads the longest response), then a set.
+    let t = d.telemetry(&mut delay).unwrap();
+    assert_eq!(t.fields, TelemetryFields::all());
+    let (status, speeds, uptime) = {
+        let w = bus.world();
+        let c = w.hull.controller();
+        let m = c.motion();
+        (
+            c.status(),
+            [m.speed(Motor::Left).get(), m.speed(Motor::Right).get()],
+            c.uptime_ms(),
+        )
+    };
+    assert_eq!(t.status, Some(status));
+    assert_eq!(t.tracks, Some(speeds));
+    assert_ne!(speeds, [0, 0]);
+    assert_eq!(t.position, Some(Position { x: -120, y: 4500 }));
+    assert_eq!(t.uptime_ms, Some(uptime));
+    assert_eq!(t.cannon_ready, Some(true));
+    let set = TelemetryFields::BATTERY_CV | TelemetryFields::UPTIME | TelemetryFields::CANNON;
+    d.select_telemetry(set).unwrap();
+    bus.advance(7);
+    let t = d.telemetry(&mut delay).unwrap();
+    assert_eq!(t.fields, set);
+    assert_eq!(
+        t.battery_centivolts,
+        Some(bus.world().hull.controller().battery().centivolts)
+    );
+    assert_eq!(t.uptime_ms, Some(uptime + 7));
+    assert_eq!((t.status, t.tracks, t.position), (None, None, None));
+
+    // Diagnostics text.
+    let text: DiagnosticsText = d.diagnostics(&mut delay).unwrap();
+    assert!(text.starts_with("HC"), "{text}");
+    assert!(text.starts_with("HC0.1.0 S"), "{text}");
+    assert!(text.contains(" B1"), "battery in cV: {text}");
+
+    // Options, arming.
+    let o = d.options(&mut delay).unwrap();
+    assert_eq!(o, bus.options());
+    assert!(!o.pec_required && !o.arming_required && !o.armed && !o.link_lost);
+    assert_eq!(o.link_timeout_ms, 0);
+    assert_eq!(d.peek_options().unwrap(), o);
+    d.arm().unwrap();
+    assert!(bus.options().armed);
+    assert!(
+        d.peek_options().unwrap().armed,
+        "commands keep the selection"
+    );
+    d.disarm().unwrap();
+    assert!(!d.options(&mut delay).unwrap().armed);
+
+    // Counters: every frame accepted.
+    let c = d.counters(&mut delay).unwrap();
+    assert_eq!(c.rejected, [0; 4]);
+    assert_eq!(c.frames, bus.counters().frames);
+    assert!(c.frames >= 15, "{c:?}");
+    assert_eq!(c.uptime_ms, bus.world().hull.controller().uptime_ms());
+    assert!(
+        delay.calls.is_empty(),
+        "no retry needed: the loopback renders at once"
+    );
+
+    // v1 calls still work next to the extensions.
+    assert!(!d.status().unwrap().contains(Status::ERROR_STATE));
+    assert_eq!(bus.rejected(), [0; 4]);
+}
+
+#[test]
+fn every_extension_call_without_pec() {
+    every_extension_call(false);
+}
+
+#[test]
+fn every_extension_call_with_pec() {
+    every_extension_call(true);
+}
+
+#[test]
+fn an_extension_query_is_a_write_then_a_separate_plain_read() {
+    for pec in [false, true] {
+        let (mut d, bus) = driver(pec);
+        bus.take_events();
+        d.options(&mut NoDelay).unwrap();
+        let mut expected = vec![BusEvent::Start(Direction::Write), BusEvent::Write(0xF4)];
+        if pec {
+            expected.push(BusEvent::Write(0x00));
+            expected.push(BusEvent::Write(hull_controller::wire::pec::of_write(
+                0x08,
+                &[0xF4, 0x00],
+            )));
+        }
+        expected.extend([BusEvent::Stop, BusEvent::Start(Direction::Read)]);
+        expected.extend(std::iter::repeat(BusEvent::Read).take(7 + pec as usize));
+        expected.push(BusEvent::Stop);
+        assert_eq!(bus.take_events(), expected, "pec {pec}");
+        assert_eq!(bus.rejected(), [0; 4]);
+    }
+}
+
+#[test]
+fn telemetry_reads_just_the_selected_fields() {
+    for pec in [false, true] {
+        let (mut d, bus) = driver(pec);
+        d.select_telemetry(TelemetryFields::STATUS).unwrap();
+        bus.take_events();
+        let t = d.telemetry(&mut NoDelay).unwrap();
+        assert_eq!(t.status, Some(bus.status()));
+        let reads = bus
+            .take_events()
+            .iter()
+            .filter(|e| **e == BusEvent::Read)
+            .count();
+        assert_eq!(reads, 4 + pec as usize, "code, mask, status (+ PEC)");
+    }
+}
+
+/// A `DelayNs` that must not be called.
+struct NoDelay;
+impl embedded_hal::delay::DelayNs for NoDelay {
+    fn delay_ns(&mut self, ns: u32) {
+        panic!("unexpected delay of {ns} ns");
+    }
+}
+
+#[test]
+fn link_timeout_then_silence_loses_the_link() {
+    for pec in [false, true] {
+        let (mut d, bus) = driver(pec);
+        let mut delay = WorldDelay::new(&bus);
+        d.probe(&mut delay).unwrap();
+        assert!(!d.options(&mut delay).unwrap().link_lost);
+        d.set_link_timeout_ms(100).unwrap();
+        d.tracks_move(pct(60)).unwrap();
+        d.ir(true).unwrap();
+        assert_eq!(bus.options().link_timeout_ms, 100);
+        // No frame for 99 ms: still up. Peeking is a read, not a frame.
+        bus.advance(99);
+        let o = d.peek_options().unwrap();
+        assert_eq!((o.link_timeout_ms, o.link_lost), (100, false));
+        assert!(bus.output(Output::Ir));
+        // The 100th millisecond without a frame: the failsafe.
+        bus.advance(1);
+        assert!(d.peek_options().unwrap().link_lost, "pec {pec}");
+        assert!(bus.options().link_lost);
+        assert!(!bus.output(Output::Ir), "IR off");
+        assert_eq!(bus.target(Axis::Move), 0, "motion targets 0");
+        assert!(!bus.world().hull.controller().estopped(), "not an E-stop");
+        // Any query write is a valid frame: it restores the link before the answer.
+        let c = d.counters(&mut delay).unwrap();
+        assert_eq!(c.link_losses, 1);
+        assert!(!d.options(&mut delay).unwrap().link_lost);
+        assert!(!bus.options().link_lost);
+        d.tracks_move(pct(30)).unwrap();
+        assert_eq!(bus.target(Axis::Move), 30, "obeyed normally");
+        // Off again: silence is fine.
+        d.set_link_timeout(hull_controller::wire::LinkTimeout::OFF)
+            .unwrap();
+        bus.advance(1000);
+        assert!(!d.options(&mut delay).unwrap().link_lost);
+        assert_eq!(bus.counters().link_losses, 1);
+        assert_eq!(bus.rejected(), [0; 4]);
+    }
+}
+
+#[test]
+fn arming_required_ignores_fire_until_armed() {
+    for pec in [false, true] {
+        let (mut d, bus) = driver(pec);
+        let mut delay = WorldDelay::new(&bus);
+        d.set_arming_required(true).unwrap();
+        let o = d.options(&mut delay).unwrap();
+        assert!(o.arming_required && !o.armed);
+        d.laser(true).unwrap();
+        assert!(!bus.output(Output::Laser), "not armed: dark");
+        assert!(!d.cannon_ready().unwrap(), "not armed: not ready");
+        d.fire(50).unwrap();
+        assert!(!bus.output(Output::Cannon), "fire ignored");
+        assert_eq!(d.counters(&mut delay).unwrap().fire_ignored, 1);
+        d.arm().unwrap();
+        assert!(d.options(&mut delay).unwrap().armed);
+        assert!(bus.output(Output::Laser), "armed: lit");
+        assert!(d.cannon_ready().unwrap());
+        d.fire(50).unwrap();
+        assert!(bus.output(Output::Cannon), "armed: fires");
+        bus.advance(50);
+        assert!(!bus.output(Output::Cannon));
+        d.disarm().unwrap();
+        assert!(!bus.output(Output::Laser));
+        bus.advance(2000);
+        d.fire(50).unwrap();
+        assert!(!bus.output(Output::Cannon), "disarmed again");
+        assert_eq!(d.counters(&mut delay).unwrap().fire_ignored, 2);
+        // E-stop disarms.
+        d.arm().unwrap();
+        d.emergency_stop().unwrap();
+        d.resume().unwrap();
+        assert!(!d.options(&mut delay).unwrap().armed);
+        // Not required: fires unarmed.
+        d.set_arming_required(false).unwrap();
+        d.fire(10).unwrap();
+        assert!(bus.output(Output::Cannon));
+        assert_eq!(bus.rejected(), [0; 4]);
+    }
+}
+
+#[test]
+fn pec_mandatory_rejects_a_write_without_pec() {
+    for pec in [false, true] {
+        let (mut d, bus) = driver(pec);
+        let mut delay = WorldDelay::new(&bus);
+        d.set_pec_required(true).unwrap();
+        assert!(d.pec_enabled(), "turned on by the driver");
+        assert!(d.options(&mut delay).unwrap().pec_required);
+        d.laser(true).unwrap();
+        assert!(bus.output(Output::Laser), "with PEC: obeyed");
+        assert_eq!(d.counters(&mut delay).unwrap().rejected, [0; 4]);
+        // The driver's PEC off: its next write is rejected, queries still work.
+        d.enable_pec(false);
+        d.laser(false).unwrap();
+        assert!(bus.output(Output::Laser), "without PEC: rejected");
+        let c = d.counters(&mut delay).unwrap();
+        assert_eq!(c.rejected, [0, 0, 0, 1], "counted as a PEC error");
+        assert!(d.status().unwrap().contains(Status::ERROR_STATE));
+        assert_eq!(d.all_sensors().unwrap().last_error, 4);
+        // A stop needs no PEC.
+        d.emergency_stop().unwrap();
+        assert!(bus.world().hull.controller().estopped());
+        d.resume().unwrap();
+        assert!(bus.world().hull.controller().estopped(), "a resume does");
+        assert_eq!(bus.counters().rejected, [0, 0, 0, 2]);
+        d.enable_pec(true);
+        d.resume().unwrap();
+        assert!(!bus.world().hull.controller().estopped());
+        d.set_pec_required(false).unwrap();
+        d.enable_pec(false);
+        d.laser(true).unwrap();
+        assert!(bus.output(Output::Laser), "optional again");
+        assert!(!d.options(&mut delay).unwrap().pec_required);
+    }
+}
+
+#[test]
+fn the_driver_checks_the_pec_of_extension_responses() {
+    let (mut d, bus) = driver(true);
+    let mut delay = WorldDelay::new(&bus);
+    // A glitch past byte 0: the PEC catches it.
+    bus.world().corrupt_read = Some((3, 0x01));
+    assert!(matches!(d.counters(&mut delay), Err(Error::Pec { .. })));
+    bus.world().corrupt_read = Some((7, 0x80)); // the PEC byte of 0xF4
+    assert!(matches!(d.options(&mut delay), Err(Error::Pec { .. })));
+    // A glitch in byte 0: not this query's response, read again after a delay.
+    bus.world().corrupt_read = Some((0, 0x01));
+    let v = d.version(&mut delay).unwrap();
+    assert!(v.is_some());
+    assert_eq!(delay.calls, vec![1_000_000]);
+    // The controller checks the PEC of the query's write `[0xF4, 0x00, pec]`: a glitch is
+    // rejected, the selection stays 0xF2, and no read starts with 0xF4.
+    bus.world().corrupt_write = Some((1, 0x20));
+    assert_eq!(d.options(&mut delay), Err(Error::NotReady));
+    assert_eq!(bus.rejected(), [0, 0, 0, 1]);
+    assert!(d.options(&mut delay).is_ok());
+}
+
+/// The controller as an interrupt-driven board runs it: the interrupt feeds the target, the
+/// main loop (here: `advance`) takes frames, ticks and installs a new snapshot. A response
+/// to an extension query is rendered only at the next main-loop pass after its write.
+struct Lagging {
+    controller: hull_controller::Controller,
+    target: hull_controller::target::Target,
+    board: Board,
+    now: u32,
+}
+
+impl Lagging {
+    fn new() -> Lagging {
+        let mut controller =
+            hull_controller::Controller::new(Config::DEFAULT, Default::default()).unwrap();
+        let mut board = Board {
+            adc: 443,
+            ..Board::default()
+        };
+        controller.tick(Instant::from_millis(0), &mut board);
+        let target = hull_controller::target::Target::new(0x08, controller.render());
+        Lagging {
+            controller,
+            target,
+            board,
+            now: 0,
+        }
+    }
+
+    /// One main-loop pass per millisecond.
+    fn advance(&mut self, ms: u32) {
+        for _ in 0..ms {
+            self.now += 1;
+            let now = Instant::from_millis(self.now);
+            self.controller.notes(self.target.take_notes());
+            while let Some(f) = self.target.take_frame() {
+                self.controller.handle(now, &f, &mut self.board);
+            }
+            self.controller.tick(now, &mut self.board);
+            let r = self.controller.render();
+            self.target.install(&r);
+        }
+    }
+}
+
+#[derive(Clone)]
+struct LaggingBus(Rc<RefCell<Lagging>>);
+
+impl ErrorType for LaggingBus {
+    type Error = ErrorKind;
+}
+
+impl I2c for LaggingBus {
+    fn transaction(&mut self, address: u8, ops: &mut [Operation<'_>]) -> Result<(), ErrorKind> {
+        assert_eq!(address, 0x08);
+        let mut w = self.0.borrow_mut();
+        let mut dir = None;
+        for op in ops.iter_mut() {
+            match op {
+                Operation::Write(bytes) => {
+                    if dir != Some(Direction::Write) {
+                        w.target.event(BusEvent::Start(Direction::Write));
+                        dir = Some(Direction::Write);
+                    }
+                    for &b in bytes.iter() {
+                        w.target.event(BusEvent::Write(b));
+                    }
+                }
+                Operation::Read(buf) => {
+                    if dir != Some(Direction::Read) {
+                        w.target.event(BusEvent::Start(Direction::Read));
+                        dir = Some(Direction::Read);
+                    }
+                    for slot in buf.iter_mut() {
+                        *slot = w.target.event(BusEvent::Read).unwrap_or(0xFF);
+                    }
+                }
+            }
+        }
+        w.target.event(BusEvent::Stop);
+        Ok(())
+    }
+}
+
+struct LaggingDelay(LaggingBus, Vec<u32>);
+
+impl embedded_hal::delay::DelayNs for LaggingDelay {
+    fn delay_ns(&mut self, ns: u32) {
+        self.1.push(ns);
+        self.0 .0.borrow_mut().advance(ns.div_ceil(1_000_000));
+    }
+}
+
+#[test]
+fn a_lagging_controller_is_read_again_after_its_main_loop_ran() {
+    for pec in [false, true] {
+        let bus = LaggingBus(Rc::new(RefCell::new(Lagging::new())));
+        let mut delay = LaggingDelay(bus.clone(), Vec::new());
+        let mut d = HullController::new(bus.clone());
+        d.enable_pec(pec);
+        // The first read comes before the main loop saw the write: no extension response yet.
+        let v = d.probe(&mut delay).unwrap();
+        assert_eq!(v, Some(hull_controller::controller::VERSION));
+        assert_eq!(delay.1, vec![1_000_000], "one delay, then the answer");
+        // The buffer holds 0xF2 now; asking for 0xF4 reads the stale 0xF2 first.
+        let o = d.options(&mut delay).unwrap();
+        assert!(!o.pec_required);
+        assert_eq!(delay.1.len(), 2);
+        // A combined write-then-read would have returned the stale buffer: the driver's way
+        // does not.
+        let text = d.diagnostics(&mut delay).unwrap();
+        assert!(text.starts_with("HC"), "{text}");
+        // Without main-loop passes, the attempts run out: NotReady, and a retry succeeds.
+        let mut stuck = NoDelayCounting(0);
+        assert_eq!(d.counters(&mut stuck), Err(Error::NotReady));
+        assert_eq!(stuck.0, 2);
+        bus.0.borrow_mut().advance(1);
+        assert!(d.counters(&mut stuck).is_ok());
+        assert_eq!(bus.0.borrow().controller.counters().rejected, [0; 4]);
+    }
+}
+
+/// A `DelayNs` that counts calls and lets no time pass.
+struct NoDelayCounting(u32);
+impl embedded_hal::delay::DelayNs for NoDelayCounting {
+    fn delay_ns(&mut self, _: u32) {
+        self.0 += 1;
+    }
+}
+
 #[cfg(feature = "async")]
 mod asynchronous {
     use super::*;
@@ -556,6 +1028,58 @@ mod asynchronous {
             self.1.push(ms);
             self.0.advance(ms);
         }
+    }
+
+    async fn every_extension_call(pec: bool) {
+        let bus = Loopback::new();
+        let mut d = HullControllerAsync::new(bus.clone());
+        d.enable_pec(pec);
+        let mut delay = AsyncDelay(bus.clone(), vec![]);
+        let v = d.probe(&mut delay).await.unwrap();
+        assert_eq!(v, Some(hull_controller::controller::VERSION));
+        assert_eq!(d.capabilities(), Some(Capabilities::all()));
+        d.set_speed16_centi(Axis::Turn, 2500).await.unwrap();
+        assert_eq!(bus.target(Axis::Turn), 25);
+        assert_eq!(d.gps_precise(&mut delay).await.unwrap().lat_e7, 515_200_000);
+        d.select_telemetry(TelemetryFields::STATUS | TelemetryFields::TURRET)
+            .await
+            .unwrap();
+        let t = d.telemetry(&mut delay).await.unwrap();
+        assert_eq!(t.status, Some(bus.status()));
+        assert_eq!(t.turret, Some([0, 0]));
+        assert!(d.diagnostics(&mut delay).await.unwrap().starts_with("HC"));
+        d.set_arming_required(true).await.unwrap();
+        d.fire(20).await.unwrap();
+        assert!(!bus.output(Output::Cannon));
+        d.arm().await.unwrap();
+        d.fire(20).await.unwrap();
+        assert!(bus.output(Output::Cannon));
+        d.disarm().await.unwrap();
+        let o = d.options(&mut delay).await.unwrap();
+        assert!(o.arming_required && !o.armed);
+        d.set_link_timeout_ms(50).await.unwrap();
+        bus.advance(50);
+        assert!(d.peek_options().await.unwrap().link_lost);
+        d.set_link_timeout_ms(0).await.unwrap();
+        d.set_pec_required(true).await.unwrap();
+        assert!(d.pec_enabled());
+        d.enable_pec(false);
+        d.laser(true).await.unwrap();
+        let c = d.counters(&mut delay).await.unwrap();
+        assert_eq!(c.rejected, [0, 0, 0, 1], "the write without PEC");
+        assert_eq!((c.fire_ignored, c.link_losses), (1, 1));
+        assert_eq!(d.version(&mut delay).await.unwrap(), v);
+        assert!(delay.1.is_empty(), "no retries on the loopback");
+    }
+
+    #[test]
+    fn every_extension_call_async_without_pec() {
+        block_on(every_extension_call(false));
+    }
+
+    #[test]
+    fn every_extension_call_async_with_pec() {
+        block_on(every_extension_call(true));
     }
 
     #[test]

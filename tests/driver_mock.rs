@@ -513,3 +513,782 @@ fn spacing_keeps_pec_and_address() {
     d.rear_lights(LightMode::Blink).unwrap();
     d.destroy().done();
 }
+
+// ---- Extensions (PROTOCOL.md §5–7, README "Extensions (opt-in)") ----
+//
+// Codes, layouts and capability bits written out again from the README's table.
+
+const MOVE16: u8 = 0x22;
+const TURN16: u8 = 0x23;
+const ROTATE16: u8 = 0x12;
+const ELEVATE16: u8 = 0x13;
+const ARM: u8 = 0x33;
+const TELEMETRY_SELECT: u8 = 0x50;
+const OPT_PEC_REQUIRED: u8 = 0x60;
+const OPT_LINK_TIMEOUT: u8 = 0x61;
+const OPT_ARMING_REQUIRED: u8 = 0x62;
+const GET_GPS_PRECISE: u8 = 0xE4;
+const GET_TELEMETRY: u8 = 0xE5;
+const GET_DIAGNOSTICS: u8 = 0xF1;
+const GET_VERSION: u8 = 0xF2;
+const GET_COUNTERS: u8 = 0xF3;
+const GET_OPTIONS: u8 = 0xF4;
+
+/// Capability bits of 0xF2.
+mod cap {
+    pub const PEC: u16 = 1 << 0;
+    pub const PARAMS_16: u16 = 1 << 1;
+    pub const GPS_PRECISE: u16 = 1 << 2;
+    pub const TELEMETRY: u16 = 1 << 3;
+    pub const DIAGNOSTICS: u16 = 1 << 4;
+    pub const COUNTERS: u16 = 1 << 5;
+    pub const OPTIONS: u16 = 1 << 6;
+    pub const LINK_LOSS: u16 = 1 << 7;
+    pub const ARMING: u16 = 1 << 8;
+    pub const ALL: u16 = 0x01FF;
+}
+
+use embedded_hal_mock::eh1::delay::NoopDelay;
+use hull_controller::driver::{EXTENSION_READ_ATTEMPTS, EXTENSION_RETRY_US};
+use hull_controller::wire::response::{Capabilities, TelemetryFields};
+use hull_controller::wire::{CentiPercent, LinkTimeout};
+
+fn caps(bits: u16) -> Capabilities {
+    Capabilities::from_bits_retain(bits)
+}
+
+/// PEC of a plain read (no write before it in the transaction): CRC(addr<<1 | 1, response…).
+fn plain_read_pec(addr: u8, response: &[u8]) -> u8 {
+    let mut all = vec![(addr << 1) | 1];
+    all.extend_from_slice(response);
+    crc8(&all)
+}
+
+/// The write of an extension query: `[code]`, or with PEC `[code, 0x00, pec]`.
+fn ext_query_write(addr: u8, pec: bool, code: u8) -> Transaction {
+    if pec {
+        Transaction::write(addr, with_pec(addr, &[code, 0x00]))
+    } else {
+        Transaction::write(addr, vec![code])
+    }
+}
+
+/// One plain read returning `response` (and, with PEC, its PEC byte).
+fn ext_read(addr: u8, pec: bool, response: &[u8]) -> Transaction {
+    let mut v = response.to_vec();
+    if pec {
+        v.push(plain_read_pec(addr, response));
+    }
+    Transaction::read(addr, v)
+}
+
+/// An extension query answered at the first read: write, STOP, read.
+fn ext_query(addr: u8, pec: bool, code: u8, response: &[u8]) -> Vec<Transaction> {
+    vec![
+        ext_query_write(addr, pec, code),
+        ext_read(addr, pec, response),
+    ]
+}
+
+/// A `DelayNs` recording every call in ns.
+#[derive(Default)]
+struct NsDelay(Vec<u64>);
+
+impl embedded_hal::delay::DelayNs for NsDelay {
+    fn delay_ns(&mut self, ns: u32) {
+        self.0.push(ns as u64);
+    }
+    fn delay_us(&mut self, us: u32) {
+        self.0.push(us as u64 * 1000);
+    }
+    fn delay_ms(&mut self, ms: u32) {
+        self.0.push(ms as u64 * 1_000_000);
+    }
+}
+
+type ExtCall = fn(&mut Driver) -> Result<(), Error<ErrorKind>>;
+
+/// Every extension command, with the bytes it must write.
+fn ext_commands() -> Vec<(&'static str, ExtCall, Vec<u8>)> {
+    vec![
+        (
+            "move16 +50.00",
+            |d| d.set_speed16(Axis::Move, CentiPercent::new(5000).unwrap()),
+            vec![MOVE16, 0x88, 0x13],
+        ),
+        (
+            "turn16 -100.00",
+            |d| d.set_speed16(Axis::Turn, CentiPercent::new(-10000).unwrap()),
+            vec![TURN16, 0xF0, 0xD8],
+        ),
+        (
+            "rotate16 +0.01",
+            |d| d.set_speed16_centi(Axis::Rotate, 1),
+            vec![ROTATE16, 0x01, 0x00],
+        ),
+        (
+            "elevate16 -5.00",
+            |d| d.set_speed16_centi(Axis::Elevate, -500),
+            vec![ELEVATE16, 0x0C, 0xFE],
+        ),
+        ("arm", |d| d.arm(), vec![ARM, 1]),
+        ("disarm", |d| d.disarm(), vec![ARM, 0]),
+        (
+            "select status+battery",
+            |d| d.select_telemetry(TelemetryFields::STATUS | TelemetryFields::BATTERY_CV),
+            vec![TELEMETRY_SELECT, 0x03, 0x00],
+        ),
+        (
+            "select all",
+            |d| d.select_telemetry(TelemetryFields::all()),
+            vec![TELEMETRY_SELECT, 0xFF, 0x03],
+        ),
+        (
+            "select uptime+cannon",
+            |d| d.select_telemetry(TelemetryFields::UPTIME | TelemetryFields::CANNON),
+            vec![TELEMETRY_SELECT, 0x00, 0x03],
+        ),
+        (
+            "pec not required",
+            |d| d.set_pec_required(false),
+            vec![OPT_PEC_REQUIRED, 0],
+        ),
+        (
+            "link timeout 500 ms",
+            |d| d.set_link_timeout_ms(500),
+            vec![OPT_LINK_TIMEOUT, 0xF4, 0x01],
+        ),
+        (
+            "link timeout 60000 ms",
+            |d| d.set_link_timeout(LinkTimeout::from_millis(60_000).unwrap()),
+            vec![OPT_LINK_TIMEOUT, 0x60, 0xEA],
+        ),
+        (
+            "link timeout off",
+            |d| d.set_link_timeout(LinkTimeout::OFF),
+            vec![OPT_LINK_TIMEOUT, 0, 0],
+        ),
+        (
+            "arming required",
+            |d| d.set_arming_required(true),
+            vec![OPT_ARMING_REQUIRED, 1],
+        ),
+        (
+            "arming not required",
+            |d| d.set_arming_required(false),
+            vec![OPT_ARMING_REQUIRED, 0],
+        ),
+    ]
+}
+
+#[track_caller]
+fn check_ext_command(addr: u8, pec: bool, name: &str, call: ExtCall, bytes: &[u8]) {
+    let expected = if pec {
+        with_pec(addr, bytes)
+    } else {
+        bytes.to_vec()
+    };
+    let mut d =
+        HullController::new_with_address(Mock::new(&[Transaction::write(addr, expected)]), addr);
+    d.enable_pec(pec);
+    assert_eq!(call(&mut d), Ok(()), "{name}");
+    assert_eq!(d.pec_enabled(), pec, "{name}");
+    d.destroy().done();
+}
+
+#[test]
+fn every_extension_command_without_and_with_pec() {
+    for pec in [false, true] {
+        for (name, call, bytes) in ext_commands() {
+            check_ext_command(ADDR, pec, name, call, &bytes);
+            check_ext_command(0x2A, pec, name, call, &bytes);
+        }
+    }
+}
+
+#[test]
+fn extension_arguments_out_of_range_are_rejected_before_the_bus() {
+    let mut d = HullController::new(Mock::new(&[]));
+    for v in [10001, -10001, i16::MAX, i16::MIN] {
+        assert_eq!(
+            d.set_speed16_centi(Axis::Move, v),
+            Err(Error::InvalidInputData)
+        );
+    }
+    for ms in [1, 49, 60_001, u16::MAX] {
+        assert_eq!(d.set_link_timeout_ms(ms), Err(Error::InvalidInputData));
+    }
+    d.destroy().done();
+}
+
+#[test]
+fn pec_required_turns_the_drivers_pec_on_first() {
+    let mut d = HullController::new(Mock::new(&[
+        Transaction::write(ADDR, with_pec(ADDR, &[OPT_PEC_REQUIRED, 1])),
+        Transaction::write(ADDR, with_pec(ADDR, &[LASER, 1])),
+        Transaction::write(ADDR, with_pec(ADDR, &[OPT_PEC_REQUIRED, 0])),
+        Transaction::write(ADDR, with_pec(ADDR, &[LASER, 0])),
+    ]));
+    assert!(!d.pec_enabled());
+    d.set_pec_required(true).unwrap();
+    assert!(d.pec_enabled());
+    d.laser(true).unwrap();
+    d.set_pec_required(false).unwrap();
+    assert!(d.pec_enabled(), "turning the option off leaves the PEC on");
+    d.laser(false).unwrap();
+    d.destroy().done();
+}
+
+#[test]
+fn pec_required_refused_by_the_spacing_leaves_the_pec_off() {
+    let t = TestClock::default();
+    let mut d = HullController::new(Mock::new(&[
+        Transaction::write(ADDR, vec![LASER, 1]),
+        Transaction::write(ADDR, with_pec(ADDR, &[OPT_PEC_REQUIRED, 1])),
+    ]))
+    .with_spacing(t.clock());
+    d.laser(true).unwrap();
+    assert_eq!(
+        d.set_pec_required(true),
+        Err(Error::TooSoon { wait_ms: 20 })
+    );
+    assert!(!d.pec_enabled(), "nothing sent: PEC as before");
+    t.set(20);
+    d.set_pec_required(true).unwrap();
+    assert!(d.pec_enabled());
+    d.destroy().done();
+}
+
+const VERSION_RESP: [u8; 9] = [GET_VERSION, b'H', b'C', 0, 1, 2, 1, 0xFF, 0x01];
+
+fn gps_precise_resp() -> Vec<u8> {
+    let mut v = vec![GET_GPS_PRECISE];
+    v.extend_from_slice(&515_212_345i32.to_le_bytes());
+    v.extend_from_slice(&(-1_234_567i32).to_le_bytes());
+    v.extend_from_slice(&35_250i32.to_le_bytes());
+    v.extend_from_slice(&[2, 9]);
+    assert_eq!(v.len(), 15);
+    v
+}
+
+/// 0xE5 with every field: status, cV, battery status, X, Y, left, right, rotate, elevate,
+/// fix, sats, last error, uptime, cannon.
+const TELEMETRY_ALL: [u8; 23] = [
+    GET_TELEMETRY,
+    0xFF,
+    0x03,
+    0x21,
+    0xB1,
+    0x04,
+    1,
+    0xFE,
+    0xFF,
+    0x2C,
+    0x01,
+    0xCE,
+    50,
+    1,
+    0xFF,
+    2,
+    9,
+    3,
+    0x45,
+    0x23,
+    0x01,
+    0x00,
+    1,
+];
+
+/// 0xE5 with status and battery cV.
+const TELEMETRY_2: [u8; 6] = [GET_TELEMETRY, 0x03, 0x00, 0x21, 0xB1, 0x04];
+
+fn diagnostics_resp(text: &str) -> Vec<u8> {
+    let mut v = vec![GET_DIAGNOSTICS];
+    v.extend_from_slice(text.as_bytes());
+    v.resize(32, 0);
+    v
+}
+
+fn counters_resp() -> Vec<u8> {
+    let mut v = vec![GET_COUNTERS];
+    v.extend_from_slice(&1_500u32.to_le_bytes());
+    for w in [40u16, 1, 2, 3, 4, 5, 6, 7, 8, 9] {
+        v.extend_from_slice(&w.to_le_bytes());
+    }
+    v.extend_from_slice(&[3, 1]);
+    assert_eq!(v.len(), 27);
+    v
+}
+
+const OPTIONS_RESP: [u8; 7] = [GET_OPTIONS, 1, 0xF4, 0x01, 1, 0, 1];
+
+/// Every extension query, answered at the first read.
+fn ext_query_script(addr: u8, pec: bool) -> Vec<Transaction> {
+    let mut s = Vec::new();
+    s.extend(ext_query(addr, pec, GET_VERSION, &VERSION_RESP));
+    s.extend(ext_query(addr, pec, GET_GPS_PRECISE, &gps_precise_resp()));
+    // Fields unknown: the longest response is read.
+    s.extend(ext_query(addr, pec, GET_TELEMETRY, &TELEMETRY_ALL));
+    let select = [TELEMETRY_SELECT, 0x03, 0x00];
+    s.push(Transaction::write(
+        addr,
+        if pec {
+            with_pec(addr, &select)
+        } else {
+            select.to_vec()
+        },
+    ));
+    // Fields known: just their bytes.
+    s.extend(ext_query(addr, pec, GET_TELEMETRY, &TELEMETRY_2));
+    s.extend(ext_query(
+        addr,
+        pec,
+        GET_DIAGNOSTICS,
+        &diagnostics_resp("HC0.1.2 S21 E0 B1201 U42"),
+    ));
+    s.extend(ext_query(addr, pec, GET_COUNTERS, &counters_resp()));
+    s.extend(ext_query(addr, pec, GET_OPTIONS, &OPTIONS_RESP));
+    s.push(ext_read(addr, pec, &OPTIONS_RESP));
+    s
+}
+
+fn run_ext_queries(d: &mut Driver) {
+    let delay = &mut NoopDelay;
+    let v = d.probe(delay).unwrap().unwrap();
+    assert_eq!((v.major, v.minor, v.patch, v.protocol), (0, 1, 2, 1));
+    assert_eq!(v.capabilities, caps(cap::ALL));
+    assert_eq!(d.capabilities(), Some(Capabilities::all()));
+
+    let g = d.gps_precise(delay).unwrap();
+    assert_eq!(
+        (g.lat_e7, g.lon_e7, g.alt_mm),
+        (515_212_345, -1_234_567, 35_250)
+    );
+    assert_eq!((g.fix, g.satellites), (FixType::Fix3D, 9));
+
+    assert_eq!(d.telemetry_fields(), None);
+    let t = d.telemetry(delay).unwrap();
+    assert_eq!(t.fields, TelemetryFields::all());
+    assert_eq!(t.status, Some(Status::CANNON_READY | Status::BATTERY_RELAY));
+    assert_eq!(t.battery_centivolts, Some(1201));
+    assert_eq!(t.battery_status, Some(BatteryStatus::Low));
+    let p = t.position.unwrap();
+    assert_eq!((p.x, p.y), (-2, 300));
+    assert_eq!(t.tracks, Some([-50, 50]));
+    assert_eq!(t.turret, Some([1, -1]));
+    assert_eq!(t.gps_fix, Some((FixType::Fix3D, 9)));
+    assert_eq!(t.last_error, Some(3));
+    assert_eq!(t.uptime_ms, Some(0x0001_2345));
+    assert_eq!(t.cannon_ready, Some(true));
+    assert_eq!(d.telemetry_fields(), Some(TelemetryFields::all()));
+
+    let two = TelemetryFields::STATUS | TelemetryFields::BATTERY_CV;
+    d.select_telemetry(two).unwrap();
+    assert_eq!(d.telemetry_fields(), Some(two));
+    let t = d.telemetry(delay).unwrap();
+    assert_eq!(t.fields, two);
+    assert_eq!(t.status, Some(Status::CANNON_READY | Status::BATTERY_RELAY));
+    assert_eq!(t.battery_centivolts, Some(1201));
+    assert_eq!(
+        (t.position, t.uptime_ms, t.cannon_ready),
+        (None, None, None)
+    );
+
+    let text = d.diagnostics(delay).unwrap();
+    assert_eq!(text.as_str(), "HC0.1.2 S21 E0 B1201 U42");
+
+    let c = d.counters(delay).unwrap();
+    assert_eq!(c.uptime_ms, 1500);
+    assert_eq!(c.frames, 40);
+    assert_eq!(c.rejected, [1, 2, 3, 4]);
+    assert_eq!(
+        (
+            c.ignored_in_estop,
+            c.fire_ignored,
+            c.bus_timeouts,
+            c.link_losses,
+            c.dropped
+        ),
+        (5, 6, 7, 8, 9)
+    );
+    assert_eq!((c.reset_cause, c.watchdog_resets), (3, 1));
+
+    let o = d.options(delay).unwrap();
+    assert!(o.pec_required && o.arming_required && o.link_lost && !o.armed);
+    assert_eq!(o.link_timeout_ms, 500);
+    assert_eq!(d.peek_options().unwrap(), o);
+}
+
+#[test]
+fn every_extension_query_without_pec() {
+    let mut d = HullController::new(Mock::new(&ext_query_script(ADDR, false)));
+    run_ext_queries(&mut d);
+    d.destroy().done();
+}
+
+#[test]
+fn every_extension_query_with_pec() {
+    let mut d = HullController::new(Mock::new(&ext_query_script(ADDR, true)));
+    d.enable_pec(true);
+    run_ext_queries(&mut d);
+    d.destroy().done();
+}
+
+#[test]
+fn every_extension_query_with_pec_at_another_address() {
+    let mut d = HullController::new_with_address(Mock::new(&ext_query_script(0x2A, true)), 0x2A);
+    d.enable_pec(true);
+    run_ext_queries(&mut d);
+    d.destroy().done();
+}
+
+#[test]
+fn a_stale_extension_response_is_read_again_after_a_delay() {
+    for pec in [false, true] {
+        let stale = &OPTIONS_RESP; // the buffer still holds the previous query's answer
+        let mut d = HullController::new(Mock::new(&[
+            ext_query_write(ADDR, pec, GET_VERSION),
+            ext_read(ADDR, pec, &[stale[0], 0, 0, 0, 0, 0, 0, 0, 0]),
+            ext_read(
+                ADDR,
+                pec,
+                &stale[..7]
+                    .iter()
+                    .chain(&[0, 0])
+                    .copied()
+                    .collect::<Vec<_>>(),
+            ),
+            ext_read(ADDR, pec, &VERSION_RESP),
+        ]));
+        d.enable_pec(pec);
+        let mut delay = NsDelay::default();
+        let v = d.version(&mut delay).unwrap().unwrap();
+        assert_eq!(v.capabilities, Capabilities::all());
+        assert_eq!(
+            delay.0,
+            vec![1_000_000, 1_000_000],
+            "1 ms before each further read"
+        );
+        assert_eq!(d.capabilities(), None, "version() does not probe");
+        d.destroy().done();
+    }
+    assert_eq!(EXTENSION_READ_ATTEMPTS, 3);
+    assert_eq!(EXTENSION_RETRY_US, 1000);
+}
+
+#[test]
+fn a_stale_response_with_a_wrong_pec_is_not_a_pec_error() {
+    // Byte 0 decides first: a stale buffer's bytes are not checked against this query's PEC.
+    let mut stale = OPTIONS_RESP.to_vec();
+    stale.resize(27, 0);
+    stale.push(0x55);
+    let mut d = HullController::new(Mock::new(&[
+        ext_query_write(ADDR, true, GET_COUNTERS),
+        Transaction::read(ADDR, stale),
+        ext_read(ADDR, true, &counters_resp()),
+    ]));
+    d.enable_pec(true);
+    assert_eq!(d.counters(&mut NoopDelay).unwrap().frames, 40);
+    d.destroy().done();
+}
+
+#[test]
+fn no_matching_response_after_the_attempts_is_not_ready() {
+    let mut script = vec![ext_query_write(ADDR, false, GET_COUNTERS)];
+    for _ in 0..3 {
+        script.push(ext_read(ADDR, false, &[GET_OPTIONS; 27]));
+    }
+    let mut d = HullController::new(Mock::new(&script));
+    let mut delay = NsDelay::default();
+    assert_eq!(d.counters(&mut delay), Err(Error::NotReady));
+    assert_eq!(delay.0.len(), 2);
+    d.destroy().done();
+}
+
+#[test]
+fn a_bad_extension_response_pec_is_an_error() {
+    let good = plain_read_pec(ADDR, &OPTIONS_RESP);
+    let mut resp = OPTIONS_RESP.to_vec();
+    resp.push(good ^ 0x40);
+    let mut d = HullController::new(Mock::new(&[
+        ext_query_write(ADDR, true, GET_OPTIONS),
+        Transaction::read(ADDR, resp),
+    ]));
+    d.enable_pec(true);
+    assert_eq!(
+        d.options(&mut NoopDelay),
+        Err(Error::Pec {
+            expected: good,
+            received: good ^ 0x40
+        })
+    );
+    d.destroy().done();
+}
+
+#[test]
+fn the_plain_read_pec_is_not_the_combined_one() {
+    // A PEC over (addr<<1, code, addr<<1|1, response) is the combined transaction's; a plain
+    // read's PEC covers only the read address byte and the response.
+    let combined = read_pec(ADDR, GET_OPTIONS, &OPTIONS_RESP);
+    assert_ne!(combined, plain_read_pec(ADDR, &OPTIONS_RESP));
+    let mut resp = OPTIONS_RESP.to_vec();
+    resp.push(combined);
+    let mut d = HullController::new(Mock::new(&[
+        ext_query_write(ADDR, true, GET_OPTIONS),
+        Transaction::read(ADDR, resp),
+    ]));
+    d.enable_pec(true);
+    assert!(matches!(d.options(&mut NoopDelay), Err(Error::Pec { .. })));
+    d.destroy().done();
+}
+
+#[test]
+fn telemetry_with_more_fields_than_read_is_unexpected_then_reads_the_maximum() {
+    let mut d = HullController::new(Mock::new(&[
+        Transaction::write(ADDR, vec![TELEMETRY_SELECT, 0x01, 0x00]),
+        // The driver selected the status byte only (4 bytes); another master chose two fields.
+        ext_query_write(ADDR, false, GET_TELEMETRY),
+        Transaction::read(ADDR, TELEMETRY_2[..4].to_vec()),
+        ext_query_write(ADDR, false, GET_TELEMETRY),
+        Transaction::read(ADDR, {
+            let mut v = TELEMETRY_2.to_vec();
+            v.resize(23, 0);
+            v
+        }),
+    ]));
+    d.select_telemetry(TelemetryFields::STATUS).unwrap();
+    assert_eq!(d.telemetry(&mut NoopDelay), Err(Error::UnexpectedResponse));
+    assert_eq!(d.telemetry_fields(), None);
+    let t = d.telemetry(&mut NoopDelay).unwrap();
+    assert_eq!(t.battery_centivolts, Some(1201));
+    assert_eq!(
+        d.telemetry_fields(),
+        Some(TelemetryFields::STATUS | TelemetryFields::BATTERY_CV)
+    );
+    d.destroy().done();
+}
+
+#[test]
+fn telemetry_with_undefined_mask_bits_is_unexpected() {
+    let mut d = HullController::new(Mock::new(&[
+        ext_query_write(ADDR, false, GET_TELEMETRY),
+        Transaction::read(ADDR, {
+            let mut v = vec![GET_TELEMETRY, 0x00, 0x04];
+            v.resize(23, 0);
+            v
+        }),
+    ]));
+    assert_eq!(d.telemetry(&mut NoopDelay), Err(Error::UnexpectedResponse));
+    d.destroy().done();
+}
+
+#[test]
+fn diagnostics_that_are_not_ascii_are_unexpected() {
+    let mut resp = diagnostics_resp("HC0.1.0 S21");
+    resp[3] = 0xC3;
+    let mut d = HullController::new(Mock::new(&ext_query(ADDR, true, GET_DIAGNOSTICS, &resp)));
+    d.enable_pec(true);
+    assert_eq!(
+        d.diagnostics(&mut NoopDelay),
+        Err(Error::UnexpectedResponse)
+    );
+    d.destroy().done();
+}
+
+#[test]
+fn diagnostics_of_31_characters_fill_the_string() {
+    let text = "HC255.255.255 SFF E7 B65535 U42";
+    assert_eq!(text.len(), 31);
+    let mut d = HullController::new(Mock::new(&ext_query(
+        ADDR,
+        false,
+        GET_DIAGNOSTICS,
+        &diagnostics_resp(text),
+    )));
+    assert_eq!(d.diagnostics(&mut NoopDelay).unwrap().as_str(), text);
+    d.destroy().done();
+}
+
+#[test]
+fn peek_options_with_another_selection_is_not_ready() {
+    let mut d = HullController::new(Mock::new(&[Transaction::read(
+        ADDR,
+        vec![0x21, 0, 0, 0, 0, 0, 0],
+    )]));
+    assert_eq!(d.peek_options(), Err(Error::NotReady));
+    d.destroy().done();
+}
+
+/// A plain v1 controller: it ignores the unknown code 0xF2 (latching its error bit) and
+/// keeps answering reads with its status byte, then zeros (PEC off).
+fn v1_answer(status: u8, len: usize) -> Transaction {
+    let mut v = vec![status];
+    v.resize(len, 0);
+    Transaction::read(ADDR, v)
+}
+
+#[test]
+fn a_v1_controller_reports_no_version_and_probing_makes_extension_calls_unsupported() {
+    let mut script = vec![ext_query_write(ADDR, false, GET_VERSION)];
+    for _ in 0..3 {
+        script.push(v1_answer(0x61, 9)); // cannon ready, relay, error latched
+    }
+    // Unprobed, an extension query just tries: write, three reads, NotReady.
+    let mut unprobed = script.clone();
+    unprobed[0] = ext_query_write(ADDR, false, GET_COUNTERS);
+    for t in unprobed.iter_mut().skip(1) {
+        *t = v1_answer(0x61, 27);
+    }
+    let mut d = HullController::new(Mock::new(&unprobed));
+    assert_eq!(d.counters(&mut NoopDelay), Err(Error::NotReady));
+    d.destroy().done();
+
+    // v1 status 0xF2 (E-stop, error, relay, rear light, laser): the magic still fails.
+    script.extend([
+        ext_query_write(ADDR, false, GET_VERSION),
+        v1_answer(0xF2, 9),
+        v1_answer(0xF2, 9),
+        v1_answer(0xF2, 9),
+        Transaction::write_read(ADDR, vec![GET_STATUS], vec![0x21]),
+        Transaction::write(ADDR, vec![TRACKS_MOVE, 150]),
+        Transaction::write_read(ADDR, vec![GET_BATTERY], BATTERY.to_vec()),
+    ]);
+    let mut d = HullController::new(Mock::new(&script));
+    let mut delay = NsDelay::default();
+    assert_eq!(d.version(&mut delay), Ok(None));
+    assert_eq!(d.capabilities(), None);
+    assert_eq!(d.probe(&mut delay), Ok(None));
+    assert_eq!(d.capabilities(), Some(Capabilities::empty()));
+    assert_eq!(delay.0.len(), 4);
+
+    // Every extension call: the typed error, nothing on the bus.
+    let delay = &mut NoopDelay;
+    let unsupported = |bits: u16| Err(Error::Unsupported(caps(bits)));
+    assert_eq!(
+        d.set_speed16_centi(Axis::Move, 100),
+        unsupported(cap::PARAMS_16)
+    );
+    assert_eq!(d.arm(), unsupported(cap::ARMING));
+    assert_eq!(d.disarm(), unsupported(cap::ARMING));
+    assert_eq!(
+        d.select_telemetry(TelemetryFields::STATUS),
+        unsupported(cap::TELEMETRY)
+    );
+    assert_eq!(
+        d.set_pec_required(true),
+        unsupported(cap::OPTIONS | cap::PEC)
+    );
+    assert!(!d.pec_enabled(), "nothing sent, PEC untouched");
+    assert_eq!(
+        d.set_link_timeout_ms(500),
+        unsupported(cap::OPTIONS | cap::LINK_LOSS)
+    );
+    assert_eq!(
+        d.set_arming_required(true),
+        unsupported(cap::OPTIONS | cap::ARMING)
+    );
+    assert_eq!(
+        d.gps_precise(delay).map(|_| ()),
+        unsupported(cap::GPS_PRECISE)
+    );
+    assert_eq!(d.telemetry(delay).map(|_| ()), unsupported(cap::TELEMETRY));
+    assert_eq!(
+        d.diagnostics(delay).map(|_| ()),
+        unsupported(cap::DIAGNOSTICS)
+    );
+    assert_eq!(d.counters(delay).map(|_| ()), unsupported(cap::COUNTERS));
+    assert_eq!(d.options(delay).map(|_| ()), unsupported(cap::OPTIONS));
+    assert_eq!(d.peek_options().map(|_| ()), unsupported(cap::OPTIONS));
+
+    // v1 calls work unchanged.
+    assert_eq!(
+        d.status().unwrap(),
+        Status::CANNON_READY | Status::BATTERY_RELAY
+    );
+    d.tracks_move(pct(50)).unwrap();
+    assert_eq!(d.battery().unwrap().centivolts, 1201);
+    d.destroy().done();
+}
+
+#[test]
+fn a_partial_controller_gets_only_what_it_lacks_refused() {
+    let partial = cap::PEC | cap::OPTIONS | cap::COUNTERS;
+    let mut version = VERSION_RESP;
+    version[7..9].copy_from_slice(&partial.to_le_bytes());
+    let mut script = ext_query(ADDR, false, GET_VERSION, &version);
+    script.extend(ext_query(ADDR, false, GET_OPTIONS, &OPTIONS_RESP));
+    script
+        .push(Transaction::write(ADDR, vec![OPT_LINK_TIMEOUT, 0, 0]).with_error(ErrorKind::Other));
+    let mut d = HullController::new(Mock::new(&script));
+    let v = d.probe(&mut NoopDelay).unwrap().unwrap();
+    assert_eq!(v.capabilities, caps(partial));
+    assert_eq!(d.arm(), Err(Error::Unsupported(caps(cap::ARMING))));
+    assert_eq!(
+        d.set_arming_required(true),
+        Err(Error::Unsupported(caps(cap::ARMING)))
+    );
+    assert_eq!(
+        d.set_link_timeout_ms(0),
+        Err(Error::Unsupported(caps(cap::LINK_LOSS)))
+    );
+    assert!(d.options(&mut NoopDelay).is_ok());
+    d.forget_capabilities();
+    assert_eq!(d.capabilities(), None);
+    // Unprobed again: it just tries (and the bus error comes through).
+    assert_eq!(d.set_link_timeout_ms(0), Err(Error::I2c(ErrorKind::Other)));
+    d.destroy().done();
+}
+
+#[test]
+fn an_extension_query_is_paced_as_one_transaction() {
+    let t = TestClock::default();
+    t.set(100);
+    let mut d = HullController::new(Mock::new(&[
+        ext_query_write(ADDR, false, GET_OPTIONS),
+        ext_read(ADDR, false, &VERSION_RESP[..7]),
+        ext_read(ADDR, false, &OPTIONS_RESP),
+        Transaction::write(ADDR, vec![ARM, 1]),
+    ]))
+    .with_spacing(t.clock());
+    // The reads after the write are not refused by the spacing.
+    assert!(d.options(&mut NoopDelay).is_ok());
+    t.set(119);
+    assert_eq!(d.arm(), Err(Error::TooSoon { wait_ms: 1 }));
+    assert_eq!(
+        d.version(&mut NoopDelay),
+        Err(Error::TooSoon { wait_ms: 1 })
+    );
+    assert_eq!(d.peek_options(), Err(Error::TooSoon { wait_ms: 1 }));
+    t.set(120);
+    d.arm().unwrap();
+    d.destroy().done();
+}
+
+#[test]
+fn extension_bus_errors_are_passed_through() {
+    let mut d = HullController::new(Mock::new(&[
+        ext_query_write(ADDR, false, GET_VERSION).with_error(ErrorKind::Other),
+        ext_query_write(ADDR, false, GET_VERSION),
+        Transaction::read(ADDR, VERSION_RESP.to_vec()).with_error(ErrorKind::Bus),
+    ]));
+    assert_eq!(d.version(&mut NoopDelay), Err(Error::I2c(ErrorKind::Other)));
+    assert_eq!(d.probe(&mut NoopDelay), Err(Error::I2c(ErrorKind::Bus)));
+    assert_eq!(d.capabilities(), None, "an error leaves what was known");
+    d.destroy().done();
+}
+
+#[test]
+fn extension_errors_display() {
+    let cases: [(Error<ErrorKind>, &str); 3] = [
+        (Error::NotReady, "not ready"),
+        (
+            Error::Unsupported(Capabilities::ARMING | Capabilities::PEC),
+            "0x0101",
+        ),
+        (Error::UnexpectedResponse, "does not fit"),
+    ];
+    for (e, text) in cases {
+        let shown = e.to_string();
+        assert!(shown.contains(text), "{shown:?} lacks {text:?}");
+    }
+}

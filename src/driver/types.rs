@@ -2,6 +2,8 @@
 
 use core::fmt;
 
+use crate::wire::response::Capabilities;
+
 /// An error of a [`HullController`](super::HullController) call.
 ///
 /// `E` is the bus's own error type. New variants may come with the protocol's extensions,
@@ -30,6 +32,22 @@ pub enum Error<E> {
         /// Milliseconds until the next transaction may start.
         wait_ms: u32,
     },
+    /// An extension query (**ext**, PROTOCOL.md §6) was written, but none of the
+    /// [`EXTENSION_READ_ATTEMPTS`](super::EXTENSION_READ_ATTEMPTS) reads after it returned a
+    /// response starting with the query's code: the controller had not rendered it yet (call
+    /// again), or it does not know the query (a v1 controller answers with its status byte;
+    /// see `probe`).
+    NotReady,
+    /// The controller, as probed, lacks these capabilities (0xF2, **ext**): the call needs
+    /// them and sent nothing. Only returned after a successful `probe`; without one, every
+    /// extension call just tries.
+    Unsupported(Capabilities),
+    /// An extension response started with the right code, but its content cannot be what
+    /// was asked for: a telemetry mask with undefined bits or more fields than were read
+    /// (another master selected other fields; its PEC cannot be checked then, the length it
+    /// covers being unknown), or diagnostics text that is not ASCII (found after its PEC,
+    /// when on, passed).
+    UnexpectedResponse,
 }
 
 impl<E: fmt::Debug> fmt::Display for Error<E> {
@@ -47,6 +65,15 @@ impl<E: fmt::Debug> fmt::Display for Error<E> {
                     "command spacing: next transaction allowed in {wait_ms} ms"
                 )
             }
+            Error::NotReady => f.write_str(
+                "no response with the query's code: extension response not ready, or not supported",
+            ),
+            Error::Unsupported(missing) => write!(
+                f,
+                "the controller lacks capabilities {:#06x}, nothing sent",
+                missing.bits()
+            ),
+            Error::UnexpectedResponse => f.write_str("response content does not fit the query"),
         }
     }
 }
