@@ -16,7 +16,11 @@
 //! hand-written `.expected` file that `tests/virtual_hull.rs` compares against:
 //! `spec_python.hull` (spec §7.1), `spec_arduino.hull` (spec §7.2, ramp and mix),
 //! `estop.hull`, `voltage_fault.hull`, `blink.hull`, `errors.hull` (rejected frames, the
-//! ERROR bit, PEC) and `clock_wrap.hull` (every deadline across the `u32` wrap).
+//! ERROR bit, PEC) and `clock_wrap.hull` (every deadline across the `u32` wrap); one per
+//! extension (README, "Extensions"): `ext_pec.hull` (PEC on writes and reads, PEC mandatory),
+//! `ext_params16.hull` (0x22, 0x23, 0x12, 0x13), `ext_gps.hull` (0xE4), `ext_telemetry.hull`
+//! (0x50, 0xE5), `ext_diagnostics.hull` (0xF1, 0xF2, 0xF3), `ext_link_loss.hull` (0x61) and
+//! `ext_arming.hull` (0x62, 0x33).
 //!
 //! ## Script language
 //!
@@ -34,16 +38,27 @@
 //! | `set gps LAT LON ALT FIX SATS` | the GPS reports these in 0xE3's units: i16 0.01°, i16 0.01°, i16 m, fix 0–2, satellites |
 //! | `set clock_ms N` | set the simulated clock, e.g. just before the `u32` wrap |
 //! | `outputs` | prints `outputs left=S right=S rotate=S elevate=S laser=B ir=B cannon=B front=B rear=B relay=B` |
+//! | `pec on` / `pec off` | the master's SMBus PEC (PROTOCOL.md §5) from then on, off at the start: each `w` / `wr` write part gets its PEC byte appended, CRC(address+W, its bytes); each `r N` / `wr … N` reads N + 1 bytes, prints `< …` with the N, then `# pec ok` or `# pec BAD (expected xx, got yy)` |
 //! | `## text` | prints the line as it is (labels in expected-output files) |
 //!
 //! In `outputs`, S is the signed PWM duty (−255…255) the board was last driven at and B the
 //! level (0/1) of each switched output now. Reads print two lowercase hex digits a byte,
 //! separated by single spaces.
 //!
+//! With `pec on`, the PEC a read must end with is CRC(address+R, the N bytes) for `r`, and
+//! CRC(address+W, the bytes written, address+R, the N bytes) for `wr`, the bytes written
+//! being those on the bus, their own PEC byte included (CRC-8/SMBUS, computed bit by bit in
+//! `virtual_hull/script.rs`, independently of the crate's PEC). An address-only `w` stays
+//! address-only. Mind what the appended byte makes of a frame: `w E4` sends `[E4, pec]`,
+//! which the controller cannot tell from `[query, x]` and so does not check (`w E4 00` sends
+//! a checked `[E4, 00, pec]`), and the read pointer `w 00` / `wr 00 N` becomes `[00, pec]`, a
+//! wrong length: use `pec off` for it. `pec` lines are the master's: they do not power the
+//! hull on.
+//!
 //! ## Simulated time and the board's defaults
 //!
 //! The clock starts at 0 ms. The hull powers on at the first line that is not a `set` (or a
-//! comment): it runs `tick(now)` once there, which takes the first battery sample, so a
+//! comment, a label or a `pec` line): it runs `tick(now)` once there, which takes the first battery sample, so a
 //! script that starts with a bus command sees the hull at 0 ms just after power-on. `set`
 //! lines before that configure the board before power-on: `set clock_ms` first makes the hull
 //! power on at that time, `set battery_raw` first changes the first sample. Later, `set
@@ -58,7 +73,7 @@
 //!
 //! ## Output and exit status
 //!
-//! Stdout holds only `< …` lines, `outputs …` lines and `#` lines, so a run can be diffed
+//! Stdout holds only `< …` lines, `outputs …` lines and `#` lines (labels and `# pec …`), so a run can be diffed
 //! against an expected-output file (see `examples/scripts/*.expected`). A summary goes to
 //! stderr. The whole script is checked before it runs: a bad line is reported on stderr with
 //! its line number, and the exit status is 2 (also for bad usage); 1 if the script cannot be

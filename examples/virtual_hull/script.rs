@@ -58,6 +58,8 @@ pub enum Cmd {
     ClockMs(u32),
     /// `outputs`.
     Outputs,
+    /// `pec on` / `pec off`: the master's SMBus PEC from then on (see [`PecMode`]).
+    Pec(bool),
 }
 
 impl Cmd {
@@ -148,6 +150,11 @@ pub fn parse_line(line: &str) -> Result<Option<Cmd>, String> {
             arity(&args, 0, "outputs")?;
             Cmd::Outputs
         }
+        "pec" => match args.as_slice() {
+            ["on"] => Cmd::Pec(true),
+            ["off"] => Cmd::Pec(false),
+            _ => return Err("usage: pec on|off".into()),
+        },
         "set" => parse_set(&args)?,
         other => return Err(format!("unknown command `{other}`")),
     };
@@ -200,6 +207,94 @@ fn parse_set(args: &[&str]) -> Result<Cmd, String> {
     }
 }
 
+/// The hull's 7-bit address: the address bytes the PEC covers are `ADDRESS << 1` (write) and
+/// `ADDRESS << 1 | 1` (read).
+pub const ADDRESS: u8 = Config::DEFAULT.address;
+
+/// CRC-8/SMBUS (polynomial 0x07, initial value 0, no reflection, no final XOR; PROTOCOL.md §5),
+/// bit by bit: written out again here rather than taken from the crate, so a script checks
+/// the controller's PEC against an independent one.
+pub fn crc8(bytes: &[u8]) -> u8 {
+    let mut crc = 0u8;
+    for &b in bytes {
+        crc ^= b;
+        for _ in 0..8 {
+            crc = if crc & 0x80 != 0 {
+                (crc << 1) ^ 0x07
+            } else {
+                crc << 1
+            };
+        }
+    }
+    crc
+}
+
+/// The master's SMBus PEC (PROTOCOL.md §5), as `pec on` / `pec off` set it; off at the start.
+///
+/// While on, every write part of a `w` or `wr` line gets its PEC byte appended (an
+/// address-only `w` stays address-only), and every read takes one byte more, the PEC, which
+/// [`PecMode::reply`] checks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PecMode {
+    /// PEC on.
+    pub on: bool,
+}
+
+impl PecMode {
+    /// The bytes a write part puts on the bus: `bytes`, then, while on and unless `bytes` is
+    /// empty, CRC(address+W, `bytes`).
+    pub fn frame(self, bytes: &[u8]) -> Vec<u8> {
+        let mut out = bytes.to_vec();
+        if self.on && !bytes.is_empty() {
+            let mut covered = vec![ADDRESS << 1];
+            covered.extend_from_slice(bytes);
+            out.push(crc8(&covered));
+        }
+        out
+    }
+
+    /// How many bytes a read of `n` takes: `n`, and the PEC while on.
+    pub fn read_len(self, n: usize) -> usize {
+        n + usize::from(self.on)
+    }
+
+    /// The PEC a read returning `data` must end with: CRC(address+R, `data`) for a plain read;
+    /// CRC(address+W, `written`, address+R, `data`) after the write part `written` (the bytes
+    /// on the bus, its own PEC byte included) of a combined transaction.
+    pub fn expected(written: Option<&[u8]>, data: &[u8]) -> u8 {
+        let mut covered = Vec::new();
+        if let Some(w) = written {
+            covered.push(ADDRESS << 1);
+            covered.extend_from_slice(w);
+        }
+        covered.push((ADDRESS << 1) | 1);
+        covered.extend_from_slice(data);
+        crc8(&covered)
+    }
+
+    /// What a read prints, given the bytes `got` it took ([`PecMode::read_len`] of them) and,
+    /// for a combined transaction, the write part `written` as on the bus: the `< …` line of
+    /// the bytes asked for; while on, then a second line, `# pec ok` or `# pec BAD (expected
+    /// xx, got yy)`.
+    pub fn reply(self, written: Option<&[u8]>, got: &[u8]) -> String {
+        if !self.on {
+            return format_read(got);
+        }
+        match got.split_last() {
+            None => "<\n# pec BAD (nothing read)".to_string(),
+            Some((&pec, data)) => {
+                let expected = Self::expected(written, data);
+                let verdict = if pec == expected {
+                    "# pec ok".to_string()
+                } else {
+                    format!("# pec BAD (expected {expected:02x}, got {pec:02x})")
+                };
+                format!("{}\n{verdict}", format_read(data))
+            }
+        }
+    }
+}
+
 /// Parses a whole script into numbered commands; the first bad line is the error.
 pub fn parse(script: &str) -> Result<Vec<(usize, Cmd)>, ScriptError> {
     let mut out = Vec::new();
@@ -216,12 +311,14 @@ pub fn parse(script: &str) -> Result<Vec<(usize, Cmd)>, ScriptError> {
 /// The hull on simulated hardware with a simulated clock.
 ///
 /// The hull powers on (its first `tick`, which takes the first battery sample) at the first
-/// command that is not a `set`, at the clock then: 0 unless `set clock_ms` came first.
+/// command that is not a `set`, a `pec` or a label, at the clock then: 0 unless `set
+/// clock_ms` came first.
 #[derive(Debug)]
 pub struct Sim {
     hull: Hull<SimBoard>,
     now: u32,
     booted: bool,
+    pec: PecMode,
 }
 
 impl Default for Sim {
@@ -244,12 +341,18 @@ impl Sim {
             hull,
             now: 0,
             booted: false,
+            pec: PecMode::default(),
         }
     }
 
     /// The simulated clock in ms (wrapping).
     pub fn now(&self) -> u32 {
         self.now
+    }
+
+    /// The master's PEC, as the last `pec` line set it.
+    pub fn pec(&self) -> PecMode {
+        self.pec
     }
 
     /// True once the hull has powered on.
@@ -341,26 +444,28 @@ impl Sim {
 
     /// Runs one command, printing what it prints to `out`.
     pub fn exec(&mut self, cmd: &Cmd, out: &mut dyn Write) -> io::Result<()> {
-        if !cmd.is_set() && !matches!(cmd, Cmd::Echo(_)) {
+        if !cmd.is_set() && !matches!(cmd, Cmd::Echo(_) | Cmd::Pec(_)) {
             self.boot();
         }
         match cmd {
             Cmd::Echo(text) => writeln!(out, "{text}")?,
             Cmd::RunMs(n) => self.run_ms(*n),
-            Cmd::Write(bytes) => self.write(bytes),
+            Cmd::Write(bytes) => self.write(&self.pec.frame(bytes)),
             Cmd::Read(n) => {
-                let got = self.read(*n);
-                writeln!(out, "{}", format_read(&got))?;
+                let got = self.read(self.pec.read_len(*n));
+                writeln!(out, "{}", self.pec.reply(None, &got))?;
             }
             Cmd::WriteRead(bytes, n) => {
-                let got = self.write_read(bytes, *n);
-                writeln!(out, "{}", format_read(&got))?;
+                let written = self.pec.frame(bytes);
+                let got = self.write_read(&written, self.pec.read_len(*n));
+                writeln!(out, "{}", self.pec.reply(Some(&written), &got))?;
             }
             Cmd::BatteryRaw(n) => self.board_mut().battery_raw = *n,
             Cmd::Position(x, y) => self.board_mut().position = Some(Position { x: *x, y: *y }),
             Cmd::Gps(g) => self.board_mut().gps = Some(*g),
             Cmd::ClockMs(ms) => self.set_clock(*ms),
             Cmd::Outputs => writeln!(out, "{}", self.board().outputs_line())?,
+            Cmd::Pec(on) => self.pec = PecMode { on: *on },
         }
         Ok(())
     }

@@ -47,6 +47,8 @@ pub struct Runner<'a> {
     /// Script time in ms.
     pub t: u64,
     settled_for: Option<u64>,
+    /// The master's PEC, as `pec on` / `pec off` set it (the host's own rules).
+    pec: host::PecMode,
 }
 
 fn io_err(e: I2cError) -> io::Error {
@@ -56,7 +58,7 @@ fn io_err(e: I2cError) -> io::Error {
 impl<'a> Runner<'a> {
     /// A runner at t = 0 (the firmware not yet booted).
     pub fn new(hull: &'a mut Hull) -> Runner<'a> {
-        Runner { hull, t: 0, settled_for: None }
+        Runner { hull, t: 0, settled_for: None, pec: host::PecMode::default() }
     }
 
     /// Runs to millisecond `t` and until the main loop completed a pass in it.
@@ -76,8 +78,9 @@ impl<'a> Runner<'a> {
 
     /// Runs one command, writing what it prints to `out`.
     pub fn exec(&mut self, cmd: &Cmd, out: &mut dyn Write) -> io::Result<()> {
-        let h = |r: Result<Vec<u8>, I2cError>| match r {
-            Ok(bytes) => format_read(&bytes),
+        let pec = self.pec;
+        let h = |w: Option<&[u8]>, r: Result<Vec<u8>, I2cError>| match r {
+            Ok(bytes) => pec.reply(w, &bytes),
             Err(e) => format!("# bus error: {e:?}"),
         };
         match cmd {
@@ -88,21 +91,22 @@ impl<'a> Runner<'a> {
             }
             Cmd::Write(bytes) => {
                 self.reach().map_err(io_err)?;
-                if let Err(e) = self.hull.write(bytes) {
+                if let Err(e) = self.hull.write(&pec.frame(bytes)) {
                     writeln!(out, "# bus error: {e:?}")?;
                 }
                 self.hull.settle(2).map_err(io_err)?;
             }
             Cmd::Read(n) => {
                 self.reach().map_err(io_err)?;
-                let r = self.hull.read(*n);
-                writeln!(out, "{}", h(r))?;
+                let r = self.hull.read(pec.read_len(*n));
+                writeln!(out, "{}", h(None, r))?;
                 self.hull.settle(2).map_err(io_err)?;
             }
             Cmd::WriteRead(bytes, n) => {
                 self.reach().map_err(io_err)?;
-                let r = self.hull.write_read(bytes, *n);
-                writeln!(out, "{}", h(r))?;
+                let w = pec.frame(bytes);
+                let r = self.hull.write_read(&w, pec.read_len(*n));
+                writeln!(out, "{}", h(Some(&w), r))?;
                 self.hull.settle(2).map_err(io_err)?;
             }
             Cmd::BatteryRaw(n) => self.hull.set_battery_raw(*n),
@@ -121,6 +125,7 @@ impl<'a> Runner<'a> {
                 g.satellites
             )?,
             Cmd::ClockMs(ms) => writeln!(out, "# skipped (host only): set clock_ms {ms}")?,
+            Cmd::Pec(on) => self.pec = host::PecMode { on: *on },
         }
         Ok(())
     }
