@@ -216,11 +216,15 @@ impl AdcScale {
         if r2_ohm == 0 || vref_mv == 0 {
             return None;
         }
-        let num = vref_mv as u64 * (r1_ohm as u64 + r2_ohm as u64) * 65536;
-        let den = 10 * 1023 * r2_ohm as u64;
+        // u128: Vref × (R1 + R2) × 2¹⁶ can exceed u64 for legal (if absurd) dividers. Meant for
+        // const evaluation (as `Config::DEFAULT` does); at run time on an 8-bit MCU this is
+        // costly, and a board computes it once.
+        let num = vref_mv as u128 * (r1_ohm as u128 + r2_ohm as u128) * 65536;
+        let den = 10 * 1023 * r2_ohm as u128;
         let q16 = (num + den / 2) / den;
         // The largest conversion, 1023 × q16 + 2¹⁵, must fit a u32, and its result a u16.
-        if q16 * 1023 + 32768 > u32::MAX as u64 || (q16 * 1023 + 32768) >> 16 > u16::MAX as u64 {
+        let top = q16 * 1023 + 32768;
+        if top > u32::MAX as u128 || top >> 16 > u16::MAX as u128 {
             return None;
         }
         Some(AdcScale { q16: q16 as u32 })

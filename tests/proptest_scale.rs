@@ -101,11 +101,10 @@ fn new_overflows(vref_mv: u16, r1: u32, r2: u32) -> bool {
 }
 
 /// The divider is absurd, but the inputs are legal and the ratio (≈ 2.6) fits easily: full
-/// scale is 73 V. `AdcScale::new` panics in a debug build ("attempt to add with overflow") and
-/// returns a wrong factor in release. Ignored until the fix (u128 intermediate) lands in
-/// src/scale.rs.
+/// scale is 73 V. `AdcScale::new` once overflowed `u64` here (a panic in a debug build, a wrong
+/// factor in release); it computes in `u128` now.
 #[test]
-#[ignore = "AdcScale::new overflows u64 (bug reported)"]
+
 fn adc_scale_new_does_not_overflow() {
     assert!(new_overflows(45464, 2_334_596_052, 3_856_559_054));
     check_divider(45464, 2_334_596_052, 3_856_559_054);

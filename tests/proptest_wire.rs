@@ -339,10 +339,10 @@ fn codes_and_reserved_values_round_trip_exhaustively() {
 /// `From<Gps> for GpsPrecise` multiplies an i16 in 0.01° by 100 000 in i32: it overflows for
 /// |value| > 21474 (214.74°), which an i16 holds. Valid latitudes and longitudes fit, but a
 /// board's GPS parser can hand over anything, and `Controller::tick` calls it on every pass
-/// through the default `GpsSource::gps_precise`: a panic in a debug build, a wrapped value in
-/// release. Ignored until src/wire/response.rs saturates (or clamps) there.
+/// through the default `GpsSource::gps_precise`: it once panicked in a debug build (a wrapped
+/// value in release); it saturates now.
 #[test]
-#[ignore = "GpsPrecise::from(Gps) overflows i32 (bug reported)"]
+
 fn gps_precise_from_gps_does_not_overflow() {
     let g = Gps {
         lat_centideg: i16::MAX,

@@ -337,11 +337,12 @@ impl Default for GpsPrecise {
 }
 
 impl From<Gps> for GpsPrecise {
-    /// The 0xE3 values in 0xE4's units (for a source with no better precision).
+    /// The 0xE3 values in 0xE4's units (for a source with no better precision). Values
+    /// beyond ±214.74° (which no valid fix has, but an i16 holds) saturate.
     fn from(g: Gps) -> GpsPrecise {
         GpsPrecise {
-            lat_e7: g.lat_centideg as i32 * 100_000,
-            lon_e7: g.lon_centideg as i32 * 100_000,
+            lat_e7: (g.lat_centideg as i32).saturating_mul(100_000),
+            lon_e7: (g.lon_centideg as i32).saturating_mul(100_000),
             alt_mm: g.alt_m as i32 * 1000,
             fix: g.fix,
             satellites: g.satellites,
