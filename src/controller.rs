@@ -686,21 +686,28 @@ impl<H: Hardware> Hull<H> {
         })
     }
 
-    fn sync(&mut self, now: Instant) {
-        self.controller.notes(self.target.take_notes());
+    /// Obeys the target's frames and notes, then renders and installs a new snapshot if
+    /// anything could have changed (a tick, a frame, a read's side effect).
+    fn sync(&mut self, now: Instant, ticked: bool) {
+        let notes = self.target.take_notes();
+        let mut changed = ticked || notes != ReadNotes::default();
+        self.controller.notes(notes);
         while let Some(frame) = self.target.take_frame() {
             self.controller.handle(now, &frame, &mut self.hw);
+            changed = true;
         }
         // Events are handled one at a time, so no read is ever half-served here.
-        let r = self.controller.render();
-        self.target.install(&r);
+        if changed {
+            let r = self.controller.render();
+            self.target.install(&r);
+        }
     }
 
     /// One bus event; for [`BusEvent::Read`] the byte sent.
     pub fn bus(&mut self, now: Instant, event: BusEvent) -> Option<u8> {
         let out = self.target.event(event);
         if !matches!(event, BusEvent::Write(_) | BusEvent::Read) {
-            self.sync(now);
+            self.sync(now, false);
         }
         out
     }
@@ -723,7 +730,7 @@ impl<H: Hardware> Hull<H> {
             self.target.abandon();
         }
         self.controller.tick(now, &mut self.hw);
-        self.sync(now);
+        self.sync(now, true);
     }
 
     /// The controller.

@@ -8,13 +8,27 @@
 
 use crate::wire::Percent;
 
-/// Quotient and remainder of `n / d` by shift-and-subtract; `(u32::MAX, 0)` when `d` is 0 or
-/// above 2³¹ (no caller comes near).
+/// Quotient and remainder of `n / d`; `(u32::MAX, 0)` when `d` is 0 or above 2³¹ (no caller
+/// comes near).
 ///
-/// Small on an 8-bit MCU, where the compiler's `u32` division costs about 1.1 KB of flash;
-/// never inlined, so a firmware holds one copy.
-#[inline(never)]
+/// On AVR this is [`div_rem_shift`]: the compiler's `u32` division costs about 1.1 KB of
+/// flash there. Elsewhere it is the native division, with the same results.
+#[inline]
 pub const fn div_rem(n: u32, d: u32) -> (u32, u32) {
+    if d == 0 || d > 1 << 31 {
+        return (u32::MAX, 0);
+    }
+    if cfg!(target_arch = "avr") {
+        div_rem_shift(n, d)
+    } else {
+        (n / d, n % d)
+    }
+}
+
+/// [`div_rem`] by shift-and-subtract, small on an 8-bit MCU; never inlined, so a firmware holds
+/// one copy. Tested against the native division on the host.
+#[inline(never)]
+pub const fn div_rem_shift(n: u32, d: u32) -> (u32, u32) {
     if d == 0 || d > 1 << 31 {
         return (u32::MAX, 0);
     }
@@ -264,6 +278,18 @@ mod tests {
         assert_eq!(div_rem(u32::MAX, 10), (u32::MAX / 10, 5));
         assert_eq!(div_rem(u32::MAX, 1 << 31), (1, (1 << 31) - 1));
         assert_eq!(div_rem(7, 0), (u32::MAX, 0));
+        assert_eq!(div_rem_shift(7, 0), (u32::MAX, 0));
+        let mut x: u32 = 0x9E37_79B9;
+        for _ in 0..20_000 {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            let n = x;
+            let d = ((x.rotate_left(7) & 0x7FFF_FFFF) >> (x % 31)).max(1);
+            assert_eq!(div_rem_shift(n, d), (n / d, n % d), "{n} / {d}");
+        }
+        assert_eq!(div_rem_shift(u32::MAX, 1 << 31), (1, (1 << 31) - 1));
+        assert_eq!(div_rem_shift(u32::MAX, 1), (u32::MAX, 0));
     }
 
     #[test]
