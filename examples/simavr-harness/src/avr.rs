@@ -155,6 +155,9 @@ pub struct Avr {
     pub stretch_timeout_cycles: u64,
     last_bus_event: u64,
     twi_in: *mut ffi::avr_irq_t,
+    profile: Option<std::collections::HashMap<(u32, bool), u64>>,
+    /// call-site pc -> (calls, inclusive cycles), and the shadow stack of open calls
+    calls: Option<(std::collections::HashMap<u32, (u64, u64)>, Vec<(u32, u64)>)>,
 }
 
 unsafe extern "C" fn wake_timer(_avr: *mut ffi::avr_t, _when: ffi::avr_cycle_count_t, _p: *mut c_void) -> ffi::avr_cycle_count_t {
@@ -310,6 +313,8 @@ impl Avr {
                 stretch_timeout_cycles: freq as u64 * 35 / 1000,
                 last_bus_event: 0,
                 twi_in,
+                profile: None,
+                calls: None,
             }
         }
     }
@@ -359,8 +364,54 @@ impl Avr {
         self.cycles() as f64 * 1000.0 / self.freq as f64
     }
 
+    /// Starts (or restarts) a cycle profile by program counter: every instruction the
+    /// simulator runs from now on adds its cycles to `(pc, in an interrupt handler)`.
+    pub fn profile_start(&mut self) {
+        self.profile = Some(std::collections::HashMap::new());
+        self.calls = Some(Default::default());
+    }
+
+    /// Calls since [`Avr::profile_start`]: call-site pc -> (number of calls, cycles from the
+    /// call to its return, inclusive).
+    pub fn calls_take(&mut self) -> std::collections::HashMap<u32, (u64, u64)> {
+        self.calls.take().map(|c| c.0).unwrap_or_default()
+    }
+
+    fn flash_word(&self, byte_addr: u32) -> u16 {
+        unsafe {
+            let f = (*self.avr).flash;
+            u16::from_le_bytes([*f.add(byte_addr as usize), *f.add(byte_addr as usize + 1)])
+        }
+    }
+
+    /// The profile since [`Avr::profile_start`] (and stops it).
+    pub fn profile_take(&mut self) -> std::collections::HashMap<(u32, bool), u64> {
+        self.profile.take().unwrap_or_default()
+    }
+
     fn step(&mut self) -> Result<(), I2cError> {
         let before = unsafe { (*self.avr).cycle };
+        let prof_key = if self.profile.is_some() {
+            Some((self.pc(), !self.inner().isr_stack.is_empty()))
+        } else {
+            None
+        };
+        if self.calls.is_some() {
+            let pc = self.pc();
+            let op = self.flash_word(pc);
+            let abs = unsafe { (*self.inner).base + before };
+            let is_call = op & 0xFE0E == 0x940E || op & 0xF000 == 0xD000 || op == 0x9509;
+            let c = self.calls.as_mut().unwrap();
+            if is_call {
+                c.1.push((pc, abs));
+            } else if op == 0x9508 {
+                if let Some((site, t0)) = c.1.pop() {
+                    let e = c.0.entry(site).or_default();
+                    e.0 += 1;
+                    e.1 += abs + 4 - t0;
+                }
+            }
+        }
         let st = unsafe { ffi::avr_run(self.avr) };
         let after = unsafe { (*self.avr).cycle };
         if after < before {
@@ -373,6 +424,9 @@ impl Avr {
             inner.pending_enter = None;
             inner.isr_stack.clear();
             unsafe { ffi::avr_raise_irq(ffi::avr_io_getirq(self.avr, ioctl(b'i', b'o', b'g', b'C'), 4), 1) };
+        }
+        if let (Some(key), Some(p)) = (prof_key, self.profile.as_mut()) {
+            *p.entry(key).or_default() += after.saturating_sub(before);
         }
         if st == ffi::cpu_Done as i32 || st == ffi::cpu_Crashed as i32 {
             return Err(I2cError::CpuState(st));

@@ -12,8 +12,10 @@
 //! start of millisecond `t` until the main loop has completed a pass (so `tick(t)` ran), then
 //! runs each transaction, and after each one waits for another complete pass (so the frame was
 //! handled and a new snapshot installed), like a master leaving the bus idle between calls.
-//! All of one millisecond's lines must fit in that millisecond: at 400 kHz about five short
-//! transactions do; a line that spills over is still run, a little later than on the host.
+//! All of one millisecond's lines must fit in that millisecond (the host's transactions take
+//! no time, a real bus's do). A line whose work is not done before the firmware's clock reaches
+//! `t + 1` is still run, later than on the host, and recorded in [`Runner::late`]: the
+//! script needs pacing (`run_ms 1` between bursts) to be compared with the host model.
 //!
 //! # Lines the firmware cannot emulate
 //!
@@ -40,6 +42,24 @@ pub fn emulatable(cmds: &[(usize, Cmd)]) -> bool {
         .all(|(_, c)| !matches!(c, Cmd::Position(..) | Cmd::Gps(_) | Cmd::ClockMs(_)))
 }
 
+/// A line whose work did not fit in its millisecond: the firmware saw it later than the host
+/// model does, so its output may differ. Pace the script (`run_ms 1` between bursts).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Late {
+    /// 1-based script line.
+    pub line: usize,
+    /// Script time of the line, ms.
+    pub t: u64,
+    /// Firmware time when the line's work was done (ms, fractional).
+    pub done_ms: f64,
+}
+
+impl std::fmt::Display for Late {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "line {}: script time {} ms, done at {:.2} ms", self.line, self.t, self.done_ms)
+    }
+}
+
 /// The script runner's state over one firmware.
 pub struct Runner<'a> {
     /// The firmware.
@@ -49,6 +69,9 @@ pub struct Runner<'a> {
     settled_for: Option<u64>,
     /// The master's PEC, as `pec on` / `pec off` set it (the host's own rules).
     pec: host::PecMode,
+    /// Lines that did not fit in their millisecond (see [`Late`]).
+    pub late: Vec<Late>,
+    line: usize,
 }
 
 fn io_err(e: I2cError) -> io::Error {
@@ -58,7 +81,7 @@ fn io_err(e: I2cError) -> io::Error {
 impl<'a> Runner<'a> {
     /// A runner at t = 0 (the firmware not yet booted).
     pub fn new(hull: &'a mut Hull) -> Runner<'a> {
-        Runner { hull, t: 0, settled_for: None, pec: host::PecMode::default() }
+        Runner { hull, t: 0, settled_for: None, pec: host::PecMode::default(), late: Vec::new(), line: 0 }
     }
 
     /// Runs to millisecond `t` and until the main loop completed a pass in it.
@@ -76,8 +99,30 @@ impl<'a> Runner<'a> {
         Ok(())
     }
 
+    /// Firmware time in ms (fractional), on the firmware's own clock.
+    fn fw_ms(&self) -> f64 {
+        let c0 = self.hull.avr.timer1_start().unwrap_or(0);
+        (self.hull.avr.cycles().saturating_sub(c0)) as f64 / 16_000.0
+    }
+
+    /// Records the current line as late unless its work finished before millisecond `t + 1`
+    /// began on the firmware's clock (then the firmware saw it at `t`, as the host does).
+    fn check_fits(&mut self) {
+        if self.hull.avr.cycles() > self.hull.ms_cycle(self.t + 1) {
+            self.late.push(Late { line: self.line, t: self.t, done_ms: self.fw_ms() });
+        }
+    }
+
     /// Runs one command, writing what it prints to `out`.
     pub fn exec(&mut self, cmd: &Cmd, out: &mut dyn Write) -> io::Result<()> {
+        self.exec_inner(cmd, out)?;
+        if matches!(cmd, Cmd::RunMs(_) | Cmd::Write(_) | Cmd::Read(_) | Cmd::WriteRead(..) | Cmd::Outputs) {
+            self.check_fits();
+        }
+        Ok(())
+    }
+
+    fn exec_inner(&mut self, cmd: &Cmd, out: &mut dyn Write) -> io::Result<()> {
         let pec = self.pec;
         let h = |w: Option<&[u8]>, r: Result<Vec<u8>, I2cError>| match r {
             Ok(bytes) => pec.reply(w, &bytes),
@@ -132,7 +177,8 @@ impl<'a> Runner<'a> {
 
     /// Runs every command.
     pub fn run(&mut self, cmds: &[(usize, Cmd)], out: &mut dyn Write) -> io::Result<()> {
-        for (_, c) in cmds {
+        for (line, c) in cmds {
+            self.line = *line;
             self.exec(c, out)?;
         }
         Ok(())

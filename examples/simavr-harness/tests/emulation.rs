@@ -130,7 +130,8 @@ fn estop_zeroes_every_duty_within_1_ms() {
         assert_eq!(h.outputs().duty, [0; 4], "{scl}: nothing restarts after resume");
         w(&mut h, &[0x20, 200]);
         run_ms(&mut h, 500);
-        assert_eq!(h.outputs().duty[0..2], [255, 255], "{scl}: a new command is obeyed");
+        // 100 % at 12.01 V: 100 x 1200/1201 x 255/100 = 254.8 -> 254 (PROTOCOL.md §2)
+        assert_eq!(h.outputs().duty[0..2], [254, 254], "{scl}: a new command is obeyed");
     }
 }
 
@@ -343,8 +344,18 @@ fn shipped_scripts_match_the_host_model() {
         script::host::run(&text, &mut host_out).unwrap();
         let mut hull = Hull::new(&default_elf(), 400_000);
         let mut emu_out = Vec::new();
-        Runner::new(&mut hull).run(&cmds, &mut emu_out).unwrap();
+        let mut runner = Runner::new(&mut hull);
+        runner.run(&cmds, &mut emu_out).unwrap();
         compared += 1;
+        if !runner.late.is_empty() {
+            let lines: Vec<String> = runner.late.iter().take(5).map(|l| format!("  {l}")).collect();
+            failures.push(format!(
+                "{}: {} line(s) did not fit in their millisecond on a 400 kHz bus (pace the script with run_ms):\n{}",
+                f.display(),
+                runner.late.len(),
+                lines.join("\n")
+            ));
+        }
         if host_out != emu_out {
             let (h, e) = (String::from_utf8_lossy(&host_out), String::from_utf8_lossy(&emu_out));
             let diff: Vec<String> = h

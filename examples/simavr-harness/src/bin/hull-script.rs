@@ -41,6 +41,9 @@ fn main() {
             eprintln!("{}: {e}", f.display());
             std::process::exit(1);
         }
+        for l in &runner.late {
+            eprintln!("{}: late (did not fit in its millisecond; pace the script): {l}", f.display());
+        }
         out.flush().unwrap();
     }
 }
