@@ -16,7 +16,7 @@ const TCNT1H: *mut u8 = 0x85 as *mut u8;
 /// The millisecond clock.
 pub struct Clock {
     last: u16,
-    /// counts × 8 not yet turned into milliseconds (125 per ms)
+    /// counts × 8 not yet turned into milliseconds (125 per ms); below 125 between calls
     rem: u32,
     ms: u32,
 }
@@ -43,19 +43,22 @@ impl Clock {
     }
 
     /// Milliseconds since [`Clock::start`].
+    ///
+    /// One subtraction per elapsed millisecond (a pass of the main loop is far shorter than a
+    /// millisecond, so usually none or one). `black_box` keeps LLVM from turning the loop into
+    /// a `u32` division (`__udivmodsi4`, 1.1 KB of flash and ~300 cycles a call).
     pub fn now(&mut self) -> Instant {
         let t = tcnt1();
         let delta = t.wrapping_sub(self.last);
         self.last = t;
-        self.rem += (delta as u32) << 3;
-        while self.rem >= 1000 {
-            self.rem -= 1000;
-            self.ms = self.ms.wrapping_add(8);
+        let mut rem = self.rem + ((delta as u32) << 3);
+        let mut ms = self.ms;
+        while rem >= 125 {
+            rem = core::hint::black_box(rem - 125);
+            ms = ms.wrapping_add(1);
         }
-        while self.rem >= 125 {
-            self.rem -= 125;
-            self.ms = self.ms.wrapping_add(1);
-        }
-        Instant::from_millis(self.ms)
+        self.rem = rem;
+        self.ms = ms;
+        Instant::from_millis(ms)
     }
 }
