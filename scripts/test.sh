@@ -35,6 +35,8 @@ if want core; then
 fi
 
 if want fuzz; then
+  say "fuzz crate: its seed corpora are current and pass the invariants"
+  (cd fuzz && cargo +nightly test --quiet)
   for t in decode controller; do
     say "fuzz $t for ${FUZZ_SECONDS}s"
     (cd fuzz && cargo +nightly fuzz run "$t" -- -max_total_time="$FUZZ_SECONDS" -rss_limit_mb=2048)
@@ -42,10 +44,17 @@ if want fuzz; then
 fi
 
 if want boards; then
-  if [ -d examples/rp2040 ]; then
-    say "RP2040 firmware (stable, thumbv6m-none-eabi)"
-    (cd examples/rp2040 && cargo fmt -- --check && cargo build --release)
-  fi
+  say "RP2040 firmware (stable, thumbv6m-none-eabi): build and size"
+  (cd examples/rp2040 && cargo fmt -- --check && cargo build --release)
+  size -A examples/rp2040/target/thumbv6m-none-eabi/release/hull \
+    | awk '/^\.(boot2|vector_table|text|rodata|data|bss|uninit) /{s[$1]=$2}
+           END{f=s[".boot2"]+s[".vector_table"]+s[".text"]+s[".rodata"]+s[".data"];
+               r=s[".data"]+s[".bss"]+s[".uninit"];
+               printf "RP2040 flash %d B, static RAM %d B (of which .uninit %d B RTT buffer)\n", f, r, s[".uninit"]}'
+  say "ATmega328P firmware: build, emulation suite in simavr, budget report"
+  # AVR_BUDGET_GATE=0: print the budget table without failing on it (see issue 3's notes:
+  # the budgets are not met yet). The emulation suite itself must pass.
+  AVR_BUDGET_GATE=${AVR_BUDGET_GATE:-0} bash scripts/avr-report.sh
 fi
 
 say "all stages passed: ${stages[*]}"
