@@ -50,7 +50,7 @@ fn outputs(script: &str) -> Vec<String> {
         .collect()
 }
 
-const SHIPPED: [&str; 7] = [
+const SHIPPED: [&str; 14] = [
     "spec_python",
     "spec_arduino",
     "estop",
@@ -58,6 +58,14 @@ const SHIPPED: [&str; 7] = [
     "blink",
     "errors",
     "clock_wrap",
+    // One per extension (README, "Extensions").
+    "ext_pec",
+    "ext_params16",
+    "ext_gps",
+    "ext_telemetry",
+    "ext_diagnostics",
+    "ext_link_loss",
+    "ext_arming",
 ];
 
 #[test]
@@ -166,13 +174,17 @@ fn bad_lines_name_their_line_number() {
     bad("set gps 1 2 3 2 256", 1, "range");
     bad("set clock_ms", 1, "usage");
     bad("set clock_ms 4294967296", 1, "range");
+    bad("pec", 1, "usage");
+    bad("pec 1", 1, "usage");
+    bad("pec ON", 1, "usage");
+    bad("pec on off", 1, "usage");
     bad(
         "w 20 96   # fine\nrun_ms 20 # fine\n  r 1 # fine\nw 20 96 # x\nr 1 5",
         5,
         "usage",
     );
     // Edges that are fine.
-    play("set battery_raw 1023\nset battery_raw 0\nset position -32768 32767\nset gps -1 -2 -3 0 255\nr 255\nrun_ms 0\nw");
+    play("set battery_raw 1023\nset battery_raw 0\nset position -32768 32767\nset gps -1 -2 -3 0 255\nr 255\nrun_ms 0\nw\npec on # a comment\nr 255\npec off");
 }
 
 #[test]
@@ -382,4 +394,149 @@ fn pec_on_reads() {
     let frame = [common::ADDR_W, 0x30, 0x01];
     let ok = format!("w 30 01 {:02x}\nwr F0 1", pec(&frame));
     assert_eq!(reads(&ok), ["23"]);
+}
+
+#[test]
+fn the_scripts_crc_is_crc_8_smbus() {
+    // The interpreter's own bit-by-bit CRC against the `crc` crate's catalogue entry.
+    assert_eq!(
+        script::crc8(b"123456789"),
+        0xF4,
+        "the catalogue's check value"
+    );
+    assert_eq!(script::crc8(&[]), 0);
+    let mut bytes = Vec::new();
+    for i in 0..300u32 {
+        bytes.push((i.wrapping_mul(151) ^ (i >> 3)) as u8);
+        assert_eq!(script::crc8(&bytes), pec(&bytes), "{} bytes", bytes.len());
+    }
+    assert_eq!(script::ADDRESS, common::ADDR);
+}
+
+#[test]
+fn pec_on_appends_exactly_one_pec_byte_to_each_write() {
+    use script::PecMode;
+    let on = PecMode { on: true };
+    let off = PecMode::default();
+    // `w 30 01` with PEC: 30 01 and CRC(0x10, 30, 01) = 0x5c (errors.hull), nothing else.
+    assert_eq!(on.frame(&[0x30, 0x01]), [0x30, 0x01, 0x5C]);
+    for frame in [&[0xF0][..], &[0x22, 0x88, 0x13], &[0xE4, 0x00], &[0x00]] {
+        let mut want = frame.to_vec();
+        want.push(pec(&[&[common::ADDR_W][..], frame].concat()));
+        assert_eq!(on.frame(frame), want, "{frame:02x?}");
+        assert_eq!(off.frame(frame), frame, "pec off: the bytes as written");
+    }
+    assert!(
+        on.frame(&[]).is_empty(),
+        "an address-only probe stays address-only"
+    );
+    assert_eq!((on.read_len(5), off.read_len(5)), (6, 5));
+
+    // On the bus: with the PEC-mandatory option on, the controller obeys a write only with a
+    // valid PEC, so `pec on` writes are obeyed and the same lines without it are not.
+    let sim = run(
+        "w 60 01\npec on\nw 30 01\nw 22 88 13\npec off\nw 31 01\nw 23 88 13",
+        &mut Vec::new(),
+    )
+    .unwrap();
+    let c = sim.hull().controller();
+    assert_eq!(
+        c.counters().rejected,
+        [0, 0, 0, 2],
+        "31 01 and 23 88 13: no PEC"
+    );
+    assert!(sim.board().output(hull_controller::hw::Output::Laser));
+    assert!(!sim.board().output(hull_controller::hw::Output::Ir));
+    assert_eq!(
+        c.motion().target(hull_controller::wire::Axis::Move).get(),
+        50,
+        "the 4-byte 16-bit frame [22 88 13 pec]"
+    );
+    assert_eq!(
+        c.motion().target(hull_controller::wire::Axis::Turn).get(),
+        0
+    );
+    // `pec` lines are the master's: they do not power the hull on.
+    let sim = run("pec on\nset clock_ms 100\nwr F0 00 1", &mut Vec::new()).unwrap();
+    assert_eq!((sim.now(), sim.hull().controller().uptime_ms()), (100, 0));
+    assert!(sim.pec().on);
+}
+
+#[test]
+fn pec_on_reads_one_byte_more_and_checks_it() {
+    let s = status::CANNON_READY | status::BATTERY_RELAY;
+    // A plain read: `< …` shows the N bytes asked for, then the verdict.
+    assert_eq!(play("w F0\npec on\nr 1"), "< 21\n# pec ok\n");
+    // A combined read: the PEC covers the write part as on the bus, its own PEC included.
+    let out = play("pec on\nwr E0 5\nwr F0 00 1\npec off\nwr F0 00 b6 2");
+    assert_eq!(
+        out,
+        format!(
+            "< b1 04 00 01 00\n# pec ok\n< 21\n# pec ok\n< 21 {:02x}\n",
+            pec(&[common::ADDR_W, 0xF0, 0x00, 0xB6, common::ADDR_R, s])
+        )
+    );
+    let p = pec(&[common::ADDR_W, 0xE0]);
+    let battery = [0xB1, 0x04, 0, 1, 0];
+    let mut covered = vec![common::ADDR_W, 0xE0, p, common::ADDR_R];
+    covered.extend_from_slice(&battery);
+    assert_eq!(
+        reads(&format!("wr E0 {p:02x} 6")),
+        [format!("b1 04 00 01 00 {:02x}", pec(&covered))],
+        "what `pec on` + `wr E0 5` reads, byte for byte"
+    );
+    // Extension responses too (written, then read after a millisecond).
+    assert_eq!(
+        play("pec on\nw F2 00\nrun_ms 1\nr 9"),
+        "< f2 48 43 00 01 00 01 ff 01\n# pec ok\n"
+    );
+}
+
+#[test]
+fn pec_on_detects_a_corrupted_reply() {
+    use script::PecMode;
+    let on = PecMode { on: true };
+    // The bytes a plain 5-byte battery read with PEC takes from the hull.
+    let mut sim = Sim::new();
+    sim.write(&[0xE0]);
+    let good = sim.read(on.read_len(5));
+    let right = pec(&[&[common::ADDR_R][..], &good[..5]].concat());
+    assert_eq!(good[5], right);
+    assert_eq!(on.reply(None, &good), "< b1 04 00 01 00\n# pec ok");
+    // One data bit flipped on the way: detected; the line names both PECs.
+    let mut bad = good.clone();
+    bad[1] ^= 0x10;
+    let expected = pec(&[common::ADDR_R, 0xB1, 0x14, 0, 1, 0]);
+    assert_ne!(expected, right);
+    assert_eq!(
+        on.reply(None, &bad),
+        format!("< b1 14 00 01 00\n# pec BAD (expected {expected:02x}, got {right:02x})")
+    );
+    // The PEC byte itself corrupted.
+    let mut bad = good.clone();
+    bad[5] ^= 0x01;
+    assert_eq!(
+        on.reply(None, &bad),
+        format!(
+            "< b1 04 00 01 00\n# pec BAD (expected {right:02x}, got {:02x})",
+            right ^ 0x01
+        )
+    );
+    // The right bytes checked as the wrong kind of transaction: a combined read's PEC
+    // covers its write part, a plain read's does not.
+    let combined = sim.write_read(&[0xE0], on.read_len(5));
+    assert!(on.reply(Some(&[0xE0]), &combined).ends_with("# pec ok"));
+    assert!(on.reply(None, &combined).contains("# pec BAD (expected"));
+    // Off, nothing is checked: the bytes as read.
+    assert_eq!(
+        PecMode::default().reply(None, &bad),
+        format!("< b1 04 00 01 00 {:02x}", right ^ 1)
+    );
+    // A limit of CRC-8/SMBUS, not of the script: reading past the PEC, the 0x00 that follows
+    // checks out (the CRC over bytes and their own CRC is 0, and 0x00 keeps it 0), so an
+    // over-long `r` is not caught.
+    assert_eq!(
+        play("w F0\npec on\nr 2"),
+        format!("< 21 {:02x}\n# pec ok\n", pec(&[common::ADDR_R, 0x21]))
+    );
 }
