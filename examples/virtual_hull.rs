@@ -52,8 +52,9 @@
 //! address-only. Mind what the appended byte makes of a frame: `w E4` sends `[E4, pec]`,
 //! which the controller cannot tell from `[query, x]` and so does not check (`w E4 00` sends
 //! a checked `[E4, 00, pec]`), and the read pointer `w 00` / `wr 00 N` becomes `[00, pec]`, a
-//! wrong length: use `pec off` for it. `pec` lines are the master's: they do not power the
-//! hull on.
+//! wrong length: use `pec off` for it. A read longer than its response is not caught: past
+//! the PEC come 0x00 bytes, and CRC-8/SMBUS over bytes and their own PEC is 0, which 0x00
+//! keeps. `pec` lines are the master's: they do not power the hull on.
 //!
 //! ## Simulated time and the board's defaults
 //!
