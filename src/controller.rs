@@ -816,6 +816,13 @@ mod tests {
         Instant::from_millis(ms)
     }
 
+    /// `bytes` with their PEC appended (for the 16-bit codes, which always carry one).
+    fn pec(bytes: &[u8]) -> Vec<u8> {
+        let mut v = bytes.to_vec();
+        v.push(pec::of_write(0x08, bytes));
+        v
+    }
+
     fn hull() -> Hull<Board> {
         let mut h = Hull::new(Config::DEFAULT, ResetCause::PowerOn, Board::default()).unwrap();
         h.tick(t(0));
@@ -864,7 +871,7 @@ mod tests {
         let mut h = Hull::new(Config::DEFAULT, ResetCause::PowerOn, Board::default()).unwrap();
         h.tick(t(start));
         // 0x61: 500 ms.
-        h.write(t(start), &[0x61, 0xF4, 0x01]);
+        h.write(t(start), &pec(&[0x61, 0xF4, 0x01]));
         h.write(t(start), &[0x20, 200]);
         h.write(t(start), &[0x31, 1]);
         run(&mut h, start, start.wrapping_add(499));
@@ -927,7 +934,7 @@ mod tests {
     #[test]
     fn sixteen_bit_speed() {
         let mut h = hull();
-        h.write(t(1), &[0x22, 0x88, 0x13]); // +5000 = 50.00 %
+        h.write(t(1), &pec(&[0x22, 0x88, 0x13])); // +5000 = 50.00 %
         assert_eq!(
             h.controller()
                 .motion()
@@ -935,7 +942,7 @@ mod tests {
                 .get(),
             50
         );
-        h.write(t(1), &[0x13, 0x0C, 0xFE]); // -500 = -5.00 %
+        h.write(t(1), &pec(&[0x13, 0x0C, 0xFE])); // -500 = -5.00 %
         assert_eq!(
             h.controller()
                 .motion()
@@ -943,7 +950,7 @@ mod tests {
                 .get(),
             -5
         );
-        h.write(t(1), &[0x22, 0x11, 0x27]); // 10001: out of range
+        h.write(t(1), &pec(&[0x22, 0x11, 0x27])); // 10001: out of range
         assert_eq!(h.controller().last_error(), ErrorCode::OutOfRange);
         assert_eq!(
             h.controller()
@@ -973,7 +980,7 @@ mod tests {
         assert_eq!(i32::from_le_bytes([g[9], g[10], g[11], g[12]]), 30_000);
         assert_eq!(&g[13..], &[2, 7]);
 
-        h.write(t(43), &[0x50, 0x03, 0x00]); // status + battery cV
+        h.write(t(43), &pec(&[0x50, 0x03, 0x00])); // status + battery cV
         let tl = wr(&mut h, t(43), &[0xE5], 6);
         assert_eq!(tl[..3], [0xE5, 0x03, 0x00]);
         assert_eq!(u16::from_le_bytes([tl[4], tl[5]]), 1201);
@@ -998,10 +1005,10 @@ mod tests {
         assert_eq!(c[0], 0xF3);
         assert_eq!(r.rejected, [1, 0, 1, 0]);
         assert_eq!(r.uptime_ms, 1500);
-        h.write(t(1501), &[0x61, 0x32, 0x00]);
+        h.write(t(1501), &pec(&[0x61, 0x32, 0x00]));
         let o = wr(&mut h, t(1502), &[0xF4], 7);
         assert_eq!(o, vec![0xF4, 0, 50, 0, 0, 0, 0]);
-        h.write(t(1503), &[0x61, 0x31, 0x00]); // 49 ms: below the minimum
+        h.write(t(1503), &pec(&[0x61, 0x31, 0x00])); // 49 ms: below the minimum
         assert_eq!(h.controller().last_error(), ErrorCode::OutOfRange);
     }
 

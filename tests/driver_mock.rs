@@ -564,6 +564,26 @@ fn plain_read_pec(addr: u8, response: &[u8]) -> u8 {
     crc8(&all)
 }
 
+/// The codes with 16-bit data, whose writes always carry a PEC (README, extensions table).
+const ALWAYS_PEC: [u8; 6] = [
+    MOVE16,
+    TURN16,
+    ROTATE16,
+    ELEVATE16,
+    TELEMETRY_SELECT,
+    OPT_LINK_TIMEOUT,
+];
+
+/// The bytes a command's write puts on the bus: with its PEC when PEC is on or its code
+/// always carries one.
+fn command_bytes(addr: u8, pec: bool, bytes: &[u8]) -> Vec<u8> {
+    if pec || ALWAYS_PEC.contains(&bytes[0]) {
+        with_pec(addr, bytes)
+    } else {
+        bytes.to_vec()
+    }
+}
+
 /// The write of an extension query: `[code]`, or with PEC `[code, 0x00, pec]`.
 fn ext_query_write(addr: u8, pec: bool, code: u8) -> Transaction {
     if pec {
@@ -683,11 +703,7 @@ fn ext_commands() -> Vec<(&'static str, ExtCall, Vec<u8>)> {
 
 #[track_caller]
 fn check_ext_command(addr: u8, pec: bool, name: &str, call: ExtCall, bytes: &[u8]) {
-    let expected = if pec {
-        with_pec(addr, bytes)
-    } else {
-        bytes.to_vec()
-    };
+    let expected = command_bytes(addr, pec, bytes);
     let mut d =
         HullController::new_with_address(Mock::new(&[Transaction::write(addr, expected)]), addr);
     d.enable_pec(pec);
@@ -830,14 +846,7 @@ fn ext_query_script(addr: u8, pec: bool) -> Vec<Transaction> {
     // Fields unknown: the longest response is read.
     s.extend(ext_query(addr, pec, GET_TELEMETRY, &TELEMETRY_ALL));
     let select = [TELEMETRY_SELECT, 0x03, 0x00];
-    s.push(Transaction::write(
-        addr,
-        if pec {
-            with_pec(addr, &select)
-        } else {
-            select.to_vec()
-        },
-    ));
+    s.push(Transaction::write(addr, command_bytes(addr, pec, &select)));
     // Fields known: just their bytes.
     s.extend(ext_query(addr, pec, GET_TELEMETRY, &TELEMETRY_2));
     s.extend(ext_query(
@@ -1045,7 +1054,10 @@ fn the_plain_read_pec_is_not_the_combined_one() {
 #[test]
 fn telemetry_with_more_fields_than_read_is_unexpected_then_reads_the_maximum() {
     let mut d = HullController::new(Mock::new(&[
-        Transaction::write(ADDR, vec![TELEMETRY_SELECT, 0x01, 0x00]),
+        Transaction::write(
+            ADDR,
+            command_bytes(ADDR, false, &[TELEMETRY_SELECT, 0x01, 0x00]),
+        ),
         // The driver selected the status byte only (4 bytes); another master chose two fields.
         ext_query_write(ADDR, false, GET_TELEMETRY),
         Transaction::read(ADDR, TELEMETRY_2[..4].to_vec()),
@@ -1217,8 +1229,10 @@ fn a_partial_controller_gets_only_what_it_lacks_refused() {
     version[7..9].copy_from_slice(&partial.to_le_bytes());
     let mut script = ext_query(ADDR, false, GET_VERSION, &version);
     script.extend(ext_query(ADDR, false, GET_OPTIONS, &OPTIONS_RESP));
-    script
-        .push(Transaction::write(ADDR, vec![OPT_LINK_TIMEOUT, 0, 0]).with_error(ErrorKind::Other));
+    script.push(
+        Transaction::write(ADDR, command_bytes(ADDR, false, &[OPT_LINK_TIMEOUT, 0, 0]))
+            .with_error(ErrorKind::Other),
+    );
     let mut d = HullController::new(Mock::new(&script));
     let v = d.probe(&mut NoopDelay).unwrap().unwrap();
     assert_eq!(v.capabilities, caps(partial));

@@ -144,12 +144,17 @@ impl<P: Pacing> Core<P> {
             buf: [0; MAX_WRITE],
             len: 0,
         };
-        let len = payload.len() + self.pec as usize;
+        // The 16-bit codes always carry their PEC (`wire::Code::pec_always`).
+        let with_pec = self.pec
+            || payload
+                .first()
+                .is_some_and(|&c| crate::wire::Code::from(c).pec_always());
+        let len = payload.len() + with_pec as usize;
         let dst = out.buf.get_mut(..len).ok_or(Error::InvalidInputData)?;
         for (d, &b) in dst.iter_mut().zip(payload) {
             *d = b;
         }
-        if self.pec {
+        if with_pec {
             if let Some(last) = dst.last_mut() {
                 *last = pec::of_write(self.address, payload);
             }

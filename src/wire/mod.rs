@@ -126,6 +126,24 @@ codes! {
     }
 }
 
+impl Code {
+    /// True for the codes whose writes always carry a PEC (**ext**): those with 16-bit data
+    /// (0x12, 0x13, 0x22, 0x23, 0x50, 0x61). A write `[code, lo, hi]` is three bytes, as is a
+    /// one-data-byte write with its PEC, and a one-bit error in the code byte must not turn the
+    /// one into the other.
+    pub const fn pec_always(self) -> bool {
+        matches!(
+            self,
+            Code::TurretRotate16
+                | Code::TurretElevate16
+                | Code::TracksMove16
+                | Code::TracksTurn16
+                | Code::TelemetrySelect
+                | Code::OptionLinkTimeout
+        )
+    }
+}
+
 /// A query: a code whose write selects what the next read returns (spec §4, PROTOCOL.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -372,7 +390,17 @@ impl Command {
         )
     }
 
-    /// The bytes of this command's write, without PEC.
+    /// True when this command's write must carry a PEC ([`Code::pec_always`]): encode it with
+    /// [`Encoded::with_pec`].
+    pub fn pec_always(&self) -> bool {
+        self.encode()
+            .as_bytes()
+            .first()
+            .is_some_and(|&c| Code::from(c).pec_always())
+    }
+
+    /// The bytes of this command's write, without PEC (which [`Command::pec_always`] commands
+    /// need: add it with [`Encoded::with_pec`]).
     pub fn encode(&self) -> Encoded {
         let (code, data): (u8, Option<u8>) = match *self {
             Command::Probe => return Encoded::default(),
@@ -498,7 +526,8 @@ pub enum DecodeError {
         /// The rejected data: the data byte, or the little-endian 16-bit value.
         data: u16,
     },
-    /// The PEC-mandatory option is on and the write carried no PEC (**ext**).
+    /// The write carried no PEC where one is required (**ext**): the PEC-mandatory option is
+    /// on, or the code has 16-bit data ([`Code::pec_always`]).
     PecMissing {
         /// The code.
         code: u8,
@@ -607,8 +636,8 @@ fn check_pec(address: u8, bytes: &[u8], payload: usize) -> Result<bool, DecodeEr
     }
 }
 
-/// The codes whose data is a little-endian `u16`/`i16` (**ext**): `[code, lo, hi]` plus an
-/// optional PEC. `None` for every other code.
+/// The codes whose data is a little-endian `u16`/`i16` (**ext**): `[code, lo, hi, pec]`, the
+/// PEC not optional ([`Code::pec_always`]). `None` for every other code.
 fn decode16(address: u8, kind: Code, code: u8, bytes: &[u8]) -> Option<Result<Frame, DecodeError>> {
     let axis = match kind {
         Code::TracksMove16 => Some(Axis::Move),
@@ -618,9 +647,11 @@ fn decode16(address: u8, kind: Code, code: u8, bytes: &[u8]) -> Option<Result<Fr
         Code::TelemetrySelect | Code::OptionLinkTimeout => None,
         _ => return None,
     };
+    // Always with their PEC: `[code, lo, hi]` alone would be what a one-bit error in the code
+    // byte makes of a PEC-protected one-data-byte write such as `[0x20, 150, pec]`.
     let len = bytes.len();
     let pec = match len {
-        3 => Ok(false),
+        3 => Err(DecodeError::PecMissing { code }),
         4 => check_pec(address, bytes, 3),
         _ => Err(DecodeError::WrongLength { code, len }),
     };
@@ -899,6 +930,40 @@ mod tests {
                 assert_eq!(f.command, c);
             }
         }
+    }
+
+    #[test]
+    #[cfg(not(fuzzing))]
+    fn sixteen_bit_writes_always_carry_their_pec() {
+        let bytes = [0x22, 0x88, 0x13];
+        err(&bytes, DecodeError::PecMissing { code: 0x22 });
+        let p = pec::of_write(A, &bytes);
+        assert_eq!(
+            decode(A, &[0x22, 0x88, 0x13, p]),
+            Ok(Frame {
+                command: Command::Speed16(Axis::Move, CentiPercent::new(5000).unwrap()),
+                pec: true
+            })
+        );
+        err(
+            &[0x22, 0x88, 0x13, p ^ 0x80],
+            DecodeError::PecMismatch {
+                expected: p,
+                received: p ^ 0x80,
+            },
+        );
+        // A one-bit error turning [0x20, 150, pec] into a 16-bit code is rejected.
+        let q = pec::of_write(A, &[0x20, 150]);
+        assert!(decode(A, &[0x22, 150, q]).is_err());
+        let c = Command::Set(Setting::LinkTimeout(LinkTimeout::from_millis(500).unwrap()));
+        assert!(c.pec_always());
+        assert!(!Command::Laser(true).pec_always());
+        assert_eq!(
+            decode(A, c.encode().with_pec(A).as_bytes())
+                .unwrap()
+                .command,
+            c
+        );
     }
 
     #[test]
