@@ -707,7 +707,7 @@ pub struct CountersReport {
     pub rejected: [u16; 4],
     /// Actuator commands ignored in E-stop.
     pub ignored_in_estop: u16,
-    /// Fire commands ignored (not ready, not armed, link lost).
+    /// Fire commands ignored (not ready, or not armed while arming is required).
     pub fire_ignored: u16,
     /// Transactions abandoned after the I2C timeout.
     pub bus_timeouts: u16,
