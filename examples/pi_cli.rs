@@ -962,7 +962,7 @@ mod tests {
     #[test]
     fn telemetry_watch_uses_the_telemetry_set_when_there_is_one() {
         let mut script = version_script(0x01FF);
-        script.push(Transaction::write(0x08, vec![0x50, 0xFF, 0x03]));
+        script.push(Transaction::write(0x08, vec![0x50, 0xFF, 0x03, 0x9D]));
         let set = |uptime: u32| {
             let mut v = vec![0xE5, 0xFF, 0x03, 0x21, 0xB1, 0x04, 0, 0, 0, 0, 0];
             v.extend_from_slice(&[0xCE, 50, 1, 0xFF, 2, 9, 0]);

@@ -1085,7 +1085,7 @@ const ROTATE: [bool; 4] = [false, false, true, false];
 const ELEVATE: [bool; 4] = [false, false, false, true];
 
 /// `pec_required`: the PEC-mandatory option is on (0xF4 byte 1), so every write but queries
-/// and `FF 00` needs a valid PEC.
+/// and `FF 00` needs a valid PEC; the 16-bit speeds need theirs always.
 fn classify(b: &[u8], pec_required: bool) -> Option<Seen> {
     let (&code, _) = b.split_first()?;
     if [
@@ -1096,13 +1096,13 @@ fn classify(b: &[u8], pec_required: bool) -> Option<Seen> {
     ]
     .contains(&code)
     {
-        let has_pec = match b.len() {
-            3 => false,
-            4 if pec(&b[..3]) == b[3] => true,
-            _ => return None,
-        };
+        // Always with their PEC, PEC-mandatory option or not: `[code, lo, hi]` alone is
+        // rejected (error 4), as a one-bit error in the code byte of `[0x20, 150, pec]` is.
+        if b.len() != 4 || pec(&b[..3]) != b[3] {
+            return None;
+        }
         let v = i16::from_le_bytes([b[1], b[2]]);
-        if (pec_required && !has_pec) || !(-10_000..=10_000).contains(&v) {
+        if !(-10_000..=10_000).contains(&v) {
             return None;
         }
         return Some(Seen::Motion(match code {

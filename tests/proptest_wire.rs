@@ -1,6 +1,7 @@
 //! Property tests of the wire layer: response layouts round-trip, `decode` inverts
-//! `Command::encode` (with and without PEC), and `decode` agrees with a reference decoder
-//! written here from PROTOCOL.md §1–2 and §5 on arbitrary bytes.
+//! `Command::encode` (with PEC, and without it where the code allows: the 16-bit codes always
+//! carry theirs), and `decode` agrees with a reference decoder written here from PROTOCOL.md
+//! §1–2 and §5 and the README's extension table on arbitrary bytes.
 //!
 //! Codes, lengths and the PEC are defined again here (the PEC with the `crc` crate's
 //! `CRC_8_SMBUS`), so a wrong constant in the crate cannot pass its own test.
@@ -59,7 +60,8 @@ const GET_OPTIONS: u8 = 0xF4;
 const TELEMETRY_MASK: u16 = 0x03FF;
 
 const SPEED_CODES: [u8; 4] = [TURRET_ROTATE, TURRET_ELEVATE, TRACKS_MOVE, TRACKS_TURN];
-/// Codes whose data is a little-endian 16-bit value: `[code, lo, hi]` (+ PEC).
+/// Codes whose data is a little-endian 16-bit value: `[code, lo, hi, pec]`, the PEC not
+/// optional (the README's extension table): `[code, lo, hi]` alone is rejected, error 4.
 const WIDE_CODES: [u8; 6] = [
     TURRET_ROTATE_16,
     TURRET_ELEVATE_16,
@@ -129,6 +131,15 @@ fn config() -> ProptestConfig {
     }
 }
 
+/// The range of a 16-bit code's value (the README's extension table).
+fn wide_in_range(code: u8, v: u16) -> bool {
+    match code {
+        TELEMETRY_SELECT => v & !TELEMETRY_MASK == 0,
+        OPT_LINK_TIMEOUT => v == 0 || (50..=60_000).contains(&v),
+        _ => (-10_000..=10_000).contains(&(v as i16)),
+    }
+}
+
 /// The reference decoder: `Ok(canonical bytes of the command)` or `Err(error code)`.
 fn reference(addr: u8, b: &[u8]) -> Result<Vec<u8>, u8> {
     let Some(&code) = b.first() else {
@@ -155,18 +166,14 @@ fn reference(addr: u8, b: &[u8]) -> Result<Vec<u8>, u8> {
     }
     if WIDE_CODES.contains(&code) {
         match b.len() {
-            3 => {}
+            // Three bytes is what a one-bit error in the code byte makes of a one-data-byte
+            // write with its PEC: a 16-bit write without its PEC is rejected, whatever its value.
+            3 => return Err(E_PEC),
             4 if pec_ok(3) => {}
             4 => return Err(E_PEC),
             _ => return Err(E_LENGTH),
         }
-        let v = u16::from_le_bytes([b[1], b[2]]);
-        let ok = match code {
-            TELEMETRY_SELECT => v & !TELEMETRY_MASK == 0,
-            OPT_LINK_TIMEOUT => v == 0 || (50..=60_000).contains(&v),
-            _ => (-10_000..=10_000).contains(&(v as i16)),
-        };
-        return if ok {
+        return if wide_in_range(code, u16::from_le_bytes([b[1], b[2]])) {
             Ok(b[..3].to_vec())
         } else {
             Err(E_RANGE)
@@ -356,25 +363,39 @@ fn gps_precise_from_gps_does_not_overflow() {
 }
 
 /// PROTOCOL.md §5: "A bad PEC: frame ignored". A single bit error in the code byte of
-/// `[0x20, 150, pec]` (Tracks Move +50 % with PEC) gives `[0x22, 150, pec]`, which is a valid
-/// 16-bit Tracks Move *without* PEC, value `pec << 8 | 150` in 0.01 %: accepted whenever that
-/// is within ±10000. The same holds for 0x10/0x11/0x21 (bit 1), 0x32/0x33 (bits 4, 5),
-/// 0x62 (bit 6) and 0x40 → 0x50, 0x60 → 0x61. Only the PEC-mandatory option catches it. Ignored
-/// until the framing is unambiguous (e.g. 16-bit writes always 4 bytes with PEC, or codes at a
-/// Hamming distance of at least 2 from every one-byte code).
+/// `[0x20, 150, pec]` (Tracks Move +50 % with PEC) gives `[0x22, 150, pec]`: three bytes of the
+/// 16-bit Tracks Move, value `pec << 8 | 150` in 0.01 %, which was once accepted as a write
+/// without PEC whenever that value was in range. Fourteen such flips exist: 0x10 → 0x12, 0x50;
+/// 0x11 → 0x13; 0x20 → 0x22; 0x21 → 0x23, 0x61; 0x32 → 0x22, 0x12; 0x33 → 0x23, 0x13;
+/// 0x40 → 0x50; 0x41 → 0x61; 0x60 → 0x61; 0x62 → 0x22. The 16-bit codes always carry their
+/// PEC now, so each is rejected as a missing PEC (error 4), in range or not.
 #[test]
-#[ignore = "a one-bit error turns a PEC'd 8-bit write into an unprotected 16-bit write (reported)"]
 fn a_flip_into_a_16_bit_code_is_caught_by_the_pec() {
     let mut hits = vec![];
+    let mut flips = std::collections::BTreeSet::new();
+    let mut in_range = 0;
     for code in BYTE_CODES {
         for data in 0..=u8::MAX {
+            if reference(ADDR, &[code, data]).is_err() {
+                continue;
+            }
             let p = pec_of_write(ADDR, &[code, data]);
             for bit in 0..8 {
                 let frame = [code ^ (1 << bit), data, p];
-                if let Ok(f) = wire::decode(ADDR, &frame) {
-                    if reference(ADDR, &[code, data]).is_ok() {
-                        hits.push((frame, f.command));
-                    }
+                let got = wire::decode(ADDR, &frame);
+                if let Ok(f) = got {
+                    hits.push((frame, f.command));
+                }
+                if WIDE_CODES.contains(&frame[0]) {
+                    // Caught by the rule, not by chance: no PEC where one is required.
+                    assert_eq!(
+                        got,
+                        Err(DecodeError::PecMissing { code: frame[0] }),
+                        "{frame:02x?}"
+                    );
+                    assert_eq!(reference(ADDR, &frame), Err(E_PEC), "{frame:02x?}");
+                    flips.insert((code, bit));
+                    in_range += wide_in_range(frame[0], u16::from_le_bytes([data, p])) as usize;
                 }
             }
         }
@@ -385,6 +406,13 @@ fn a_flip_into_a_16_bit_code_is_caught_by_the_pec() {
         hits.len(),
         &hits[..hits.len().min(3)]
     );
+    assert_eq!(
+        flips.len(),
+        14,
+        "every flip into a 16-bit code was tried: {flips:02x?}"
+    );
+    // The danger is real: some carry a value the 16-bit code would obey, were it unprotected.
+    assert!(in_range > 0, "no flipped frame with an in-range value");
 }
 
 proptest! {
@@ -582,10 +610,19 @@ proptest! {
     fn decode_inverts_encode(c in command(), addr in 0x08u8..=0x77) {
         let plain = c.encode();
         prop_assert!(plain.as_bytes().len() <= 3);
-        let f = wire::decode(addr, plain.as_bytes()).unwrap();
-        prop_assert_eq!(f.command, c);
-        prop_assert!(!f.pec);
-        prop_assert_eq!(RawFrame::new(plain.as_bytes()).decode(addr).unwrap().command, c);
+        // The 16-bit codes always carry their PEC: `[code, lo, hi]` alone is rejected.
+        let wide = plain.as_bytes().first().is_some_and(|b| WIDE_CODES.contains(b));
+        prop_assert_eq!(c.pec_always(), wide);
+        if wide {
+            let missing = Err(DecodeError::PecMissing { code: plain.as_bytes()[0] });
+            prop_assert_eq!(wire::decode(addr, plain.as_bytes()), missing);
+            prop_assert_eq!(RawFrame::new(plain.as_bytes()).decode(addr), missing);
+        } else {
+            let f = wire::decode(addr, plain.as_bytes()).unwrap();
+            prop_assert_eq!(f.command, c);
+            prop_assert!(!f.pec);
+            prop_assert_eq!(RawFrame::new(plain.as_bytes()).decode(addr).unwrap().command, c);
+        }
         if !matches!(c, Command::Probe | Command::ReadPointer) {
             // PROTOCOL.md §1 defines no PEC form of the probe or the read pointer.
             let with = plain.with_pec(addr);
@@ -594,6 +631,7 @@ proptest! {
             prop_assert_eq!(*bytes.last().unwrap(), pec_of_write(addr, plain.as_bytes()));
             let f = wire::decode(addr, bytes).unwrap();
             prop_assert_eq!(f.command, c);
+            prop_assert_eq!(RawFrame::new(bytes).decode(addr), Ok(f));
             // `[query, pec]` cannot be told from `[query, x]`: a query's PEC is not seen as one.
             prop_assert_eq!(f.pec, !matches!(c, Command::Select(_)));
         }
@@ -669,10 +707,16 @@ proptest! {
             }
             Err(DecodeError::PecMismatch { expected, received }) => {
                 let n = bytes.len() - 1;
+                let wide = WIDE_CODES.contains(&bytes[0]);
+                prop_assert_eq!(n, if wide { 3 } else { 2 }, "a PEC byte was there: {:02x?}", bytes);
                 prop_assert_eq!(expected, pec_of_write(ADDR, &bytes[..n]));
                 prop_assert_eq!(received, bytes[n]);
             }
-            Err(DecodeError::PecMissing { .. }) => prop_assert!(false, "decode alone never requires a PEC"),
+            Err(DecodeError::PecMissing { code }) => {
+                // Decode alone requires a PEC only of the 16-bit codes, written as 3 bytes.
+                prop_assert_eq!(code, bytes[0]);
+                prop_assert!(WIDE_CODES.contains(&code) && bytes.len() == 3, "{:02x?}", bytes);
+            }
             Ok(_) => {}
         }
     }
@@ -688,7 +732,9 @@ proptest! {
     #[test]
     fn a_decoded_frame_re_encodes_to_itself(bytes in frame_bytes()) {
         if let Ok(f) = wire::decode(ADDR, &bytes) {
-            let again = wire::decode(ADDR, f.command.encode().as_bytes()).unwrap();
+            let plain = f.command.encode();
+            let canonical = if f.command.pec_always() { plain.with_pec(ADDR) } else { plain };
+            let again = wire::decode(ADDR, canonical.as_bytes()).unwrap();
             prop_assert_eq!(again.command, f.command);
         }
     }
@@ -701,13 +747,11 @@ proptest! {
         let bit = bit % (bytes.len() * 8);
         bytes[bit / 8] ^= 1 << (bit % 8);
         let got = wire::decode(addr, &bytes);
+        prop_assert!(got.is_err(), "{:02x?} accepted: {:?}", bytes, got);
         if bytes.len() == 3 && WIDE_CODES.contains(&bytes[0]) {
-            // Known weakness, reported: a flip that turns the code into a 16-bit code makes the
-            // PEC byte the value's high byte, so the frame is a valid 16-bit write without a
-            // PEC (see `a_flip_into_a_16_bit_code_is_caught_by_the_pec`).
-            prop_assert!(got.map_or(true, |f| !f.pec));
-        } else {
-            prop_assert!(got.is_err(), "{:02x?} accepted: {:?}", bytes, got);
+            // A flip that turns the code into a 16-bit code: three bytes of a code that always
+            // carries its PEC (see `a_flip_into_a_16_bit_code_is_caught_by_the_pec`).
+            prop_assert_eq!(got, Err(DecodeError::PecMissing { code: bytes[0] }));
         }
     }
 

@@ -22,7 +22,7 @@ use hull_controller::hw::{
 };
 use hull_controller::scale::{AdcRaw, Duty};
 use hull_controller::target::{BusEvent, Direction, RawFrame};
-use hull_controller::wire::{self, Axis, Command, Light, LightMode};
+use hull_controller::wire::{self, Axis, Command, DecodeError, Light, LightMode};
 use hull_controller::{Config, Hull, Instant};
 
 /// Spec §1.
@@ -45,7 +45,8 @@ pub enum Step {
 // ---- decode --------------------------------------------------------------------------------
 
 /// The `decode` target: any bytes decode without panicking, the same way as a received frame
-/// and as a bare slice, and a decoded command re-encodes (with and without PEC) to itself.
+/// and as a bare slice, and a decoded command re-encodes to itself with PEC, and without it
+/// unless it is a 16-bit code's ([`Command::pec_always`]), which without it is rejected.
 pub fn check_decode(data: &[u8]) {
     let direct = wire::decode(ADDR, data);
     let framed = RawFrame::new(data).decode(ADDR);
@@ -58,13 +59,25 @@ pub fn check_decode(data: &[u8]) {
     match direct {
         Ok(f) => {
             let encoded = f.command.encode();
-            let again = wire::decode(ADDR, encoded.as_bytes()).expect("re-encoded command decodes");
-            assert_eq!(
-                again.command,
-                f.command,
-                "{data:02x?} → {:02x?}",
-                encoded.as_bytes()
-            );
+            if f.command.pec_always() {
+                // `[code, lo, hi]` alone: the 16-bit codes always carry their PEC.
+                let code = encoded.as_bytes().first().copied().unwrap_or_default();
+                assert_eq!(
+                    wire::decode(ADDR, encoded.as_bytes()),
+                    Err(DecodeError::PecMissing { code }),
+                    "{data:02x?} → {:02x?}",
+                    encoded.as_bytes()
+                );
+            } else {
+                let again =
+                    wire::decode(ADDR, encoded.as_bytes()).expect("re-encoded command decodes");
+                assert_eq!(
+                    again.command,
+                    f.command,
+                    "{data:02x?} → {:02x?}",
+                    encoded.as_bytes()
+                );
+            }
             if !matches!(f.command, Command::Probe | Command::ReadPointer) {
                 let with = encoded.with_pec(ADDR);
                 let again = wire::decode(ADDR, with.as_bytes()).expect("with PEC decodes");
@@ -388,7 +401,7 @@ pub fn run_ms(ms: u16) -> Vec<Step> {
 }
 
 /// The `decode` seeds: every write of the spec's examples (§7.1, §7.2, §8), the v1 queries,
-/// and PEC forms.
+/// PEC forms, and a 16-bit write with its PEC and without (rejected: the PEC is required).
 pub fn decode_seeds() -> Vec<(&'static str, Vec<u8>)> {
     let pec = |b: &[u8]| [b, &[wire::pec::of_write(ADDR, b)]].concat();
     vec![
@@ -407,6 +420,8 @@ pub fn decode_seeds() -> Vec<(&'static str, Vec<u8>)> {
         ("query-pec", pec(&[0xE0, 0])),
         ("out-of-range", vec![0x20, 201]),
         ("probe", vec![]),
+        ("move16-pec", pec(&[0x22, 0x88, 0x13])),
+        ("move16-no-pec", vec![0x22, 0x88, 0x13]),
     ]
 }
 

@@ -641,8 +641,9 @@ macro_rules! driver {
                 Ok(v)
             }
 
-            /// 0x22 / 0x23 / 0x12 / 0x13, 16-bit speed (**ext**): `[code, lo, hi]`, an i16 in
-            /// 0.01 % (the controller applies it at 1 %). Needs [`Capabilities::PARAMS_16`].
+            /// 0x22 / 0x23 / 0x12 / 0x13, 16-bit speed (**ext**): `[code, lo, hi, pec]` (always
+            /// with its PEC), an i16 in 0.01 % (the controller applies it at 1 %). Needs
+            /// [`Capabilities::PARAMS_16`].
             pub $($kw)* fn set_speed16(
                 &mut self,
                 axis: Axis,
@@ -674,7 +675,7 @@ macro_rules! driver {
                 self.ext_command(Capabilities::ARMING, Command::Arm(false)) $($aw)*
             }
 
-            /// 0x50 Telemetry Select (**ext**): `[0x50, mask lo, mask hi]`, the fields 0xE5
+            /// 0x50 Telemetry Select (**ext**): `[0x50, mask lo, mask hi, pec]`, the fields 0xE5
             /// returns. The driver remembers them, so [`Self::telemetry`] reads just that many
             /// bytes. Needs [`Capabilities::TELEMETRY`].
             pub $($kw)* fn select_telemetry(
@@ -713,7 +714,7 @@ macro_rules! driver {
                 result
             }
 
-            /// `0x61` Option: link-loss timeout (**ext**, PROTOCOL.md §7): `[0x61, lo, hi]` ms,
+            /// `0x61` Option: link-loss timeout (**ext**, PROTOCOL.md §7): `[0x61, lo, hi, pec]` ms,
             /// off or 50…=60000. No valid frame (command or query write) for that long → the
             /// controller's failsafe: motion targets 0, laser and IR off, cannon inhibited,
             /// disarmed, until the next valid frame. Needs [`Capabilities::OPTIONS`] and

@@ -21,11 +21,11 @@
 //! | call | on the bus (address 0x08, PEC off) | needs |
 //! |---|---|---|
 //! | [`version`](crate::driver::HullController::version), [`probe`](crate::driver::HullController::probe) | write `[0xF2]`, STOP; read 9 bytes | — |
-//! | [`set_speed16`](crate::driver::HullController::set_speed16) | write `[0x22 / 0x23 / 0x12 / 0x13, lo, hi]`, i16 in 0.01 % | `PARAMS_16` |
+//! | [`set_speed16`](crate::driver::HullController::set_speed16) | write `[0x22 / 0x23 / 0x12 / 0x13, lo, hi, pec]`, i16 in 0.01 % (PEC always) | `PARAMS_16` |
 //! | [`arm`](crate::driver::HullController::arm), [`disarm`](crate::driver::HullController::disarm) | write `[0x33, 1 / 0]` | `ARMING` |
-//! | [`select_telemetry`](crate::driver::HullController::select_telemetry) | write `[0x50, mask lo, mask hi]` | `TELEMETRY` |
+//! | [`select_telemetry`](crate::driver::HullController::select_telemetry) | write `[0x50, mask lo, mask hi, pec]` (PEC always) | `TELEMETRY` |
 //! | [`set_pec_required`](crate::driver::HullController::set_pec_required) | write `[0x60, 0 / 1]` | `OPTIONS`, `PEC` |
-//! | [`set_link_timeout`](crate::driver::HullController::set_link_timeout) | write `[0x61, ms lo, ms hi]` | `OPTIONS`, `LINK_LOSS` |
+//! | [`set_link_timeout`](crate::driver::HullController::set_link_timeout) | write `[0x61, ms lo, ms hi, pec]` (PEC always) | `OPTIONS`, `LINK_LOSS` |
 //! | [`set_arming_required`](crate::driver::HullController::set_arming_required) | write `[0x62, 0 / 1]` | `OPTIONS`, `ARMING` |
 //! | [`gps_precise`](crate::driver::HullController::gps_precise) | write `[0xE4]`, STOP; read 15 bytes | `GPS_PRECISE` |
 //! | [`telemetry`](crate::driver::HullController::telemetry) | write `[0xE5]`, STOP; read 3 + the selected fields' bytes | `TELEMETRY` |
@@ -152,7 +152,7 @@
 //! # let i2c = Mock::new(&[
 //! #     Transaction::write(0x08, vec![0xF2]),
 //! #     Transaction::read(0x08, vec![0xF2, b'H', b'C', 0, 1, 0, 1, 0x08, 0x00]),
-//! #     Transaction::write(0x08, vec![0x50, 0x02, 0x00]),
+//! #     Transaction::write(0x08, vec![0x50, 0x02, 0x00, 0x69]),
 //! #     Transaction::write(0x08, vec![0xE5]),
 //! #     Transaction::read(0x08, vec![0xE5, 0x02, 0x00, 0xB0, 0x04]),
 //! # ]);
@@ -162,7 +162,7 @@
 //! let version = hull.probe(&mut delay)?.expect("not a plain v1 controller");
 //! assert_eq!(version.capabilities, Capabilities::TELEMETRY);
 //!
-//! hull.select_telemetry(TelemetryFields::BATTERY_CV)?; // [0x50, 0x02, 0x00]
+//! hull.select_telemetry(TelemetryFields::BATTERY_CV)?; // [0x50, 0x02, 0x00, pec]
 //! let t = hull.telemetry(&mut delay)?; // write [0xE5], STOP, read 5 bytes
 //! assert_eq!(t.battery_centivolts, Some(1200));
 //! assert_eq!(hull.arm(), Err(Error::Unsupported(Capabilities::ARMING))); // nothing sent
