@@ -6,6 +6,9 @@
 #   scripts/avr-report.sh report     # only build + budget report
 #   scripts/avr-report.sh test       # only build + emulation suite
 #
+# AVR_BUDGET_GATE=0 prints the budget table but does not fail on an exceeded budget (the
+# emulation suite must still pass, and a report that cannot run still fails). Default: 1.
+#
 # Needs: nightly with rust-src (pinned by examples/atmega328p/rust-toolchain.toml), gcc-avr,
 # avr-libc, binutils-avr (linker); for the harness: libclang-dev libelf-dev zlib1g-dev
 # libzstd-dev pkg-config (simavr-ffi builds simavr from source).
@@ -14,6 +17,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 fw=$root/examples/atmega328p
 harness=$root/examples/simavr-harness
 what=${1:-all}
+gate=${AVR_BUDGET_GATE:-1}
 
 # the firmware crate's own toolchain file selects nightly; run cargo from inside it
 unset CARGO_TARGET_DIR RUSTUP_TOOLCHAIN
@@ -33,6 +37,12 @@ if [ "$what" = all ] || [ "$what" = test ]; then
   (cd "$harness" && cargo +stable test --release) || status=1
 fi
 if [ "$what" = all ] || [ "$what" = report ]; then
-  "$harness/target/release/report" "$HULL_ELF" || status=1
+  rc=0
+  "$harness/target/release/report" "$HULL_ELF" || rc=$?
+  if [ "$rc" = 1 ] && [ "$gate" = 0 ]; then
+    echo "avr-report: budgets exceeded (AVR_BUDGET_GATE=0: reported, not failed)" >&2
+  elif [ "$rc" != 0 ]; then
+    status=1
+  fi
 fi
 exit $status
