@@ -35,6 +35,8 @@ pub mod reg {
     pub const OCR0B: u16 = 0x48;
     pub const TCCR1A: u16 = 0x80;
     pub const TCCR1B: u16 = 0x81;
+    pub const TCNT1L: u16 = 0x84;
+    pub const TCNT1H: u16 = 0x85;
     pub const OCR1AL: u16 = 0x88;
     pub const OCR1BL: u16 = 0x8A;
     pub const TCCR2A: u16 = 0xB0;
@@ -120,6 +122,18 @@ pub enum I2cError {
     CpuState(i32),
 }
 
+/// Timer1 held by the harness (see [`Avr::hold_clock`]).
+struct Hold {
+    /// simavr's position in the timer period when the hold began (`cycle - tov_base`): kept
+    /// constant while held, so TCNT1 and its prescaler phase stand still
+    k: u64,
+    /// `cycles()` when the hold began
+    since: u64,
+    /// Timer1's own cycle timers (overflow, compare matches), taken off the schedule during
+    /// the hold: (callback, cycles it had left)
+    timers: Vec<(ffi::avr_cycle_timer_t, u64)>,
+}
+
 #[derive(Default)]
 struct Inner {
     /// Cycles before the last MCU reset (simavr restarts `avr->cycle` at 0 on a reset).
@@ -155,6 +169,10 @@ pub struct Avr {
     pub stretch_timeout_cycles: u64,
     last_bus_event: u64,
     twi_in: *mut ffi::avr_irq_t,
+    /// Timer1 held now (see [`Avr::hold_clock`])
+    hold: Option<Hold>,
+    /// cycles Timer1 was held since the firmware started it (finished holds)
+    held: u64,
     profile: Option<std::collections::HashMap<(u32, bool), u64>>,
     /// call-site pc -> (calls, inclusive cycles), and the shadow stack of open calls
     calls: Option<(std::collections::HashMap<u32, (u64, u64)>, Vec<(u32, u64)>)>,
@@ -313,6 +331,8 @@ impl Avr {
                 stretch_timeout_cycles: freq as u64 * 35 / 1000,
                 last_bus_event: 0,
                 twi_in,
+                hold: None,
+                held: 0,
                 profile: None,
                 calls: None,
             }
@@ -354,6 +374,89 @@ impl Avr {
     pub fn timer1_start(&self) -> Option<u64> {
         unsafe { (*self.inner).timer1_start }
     }
+    /// Cycles Timer1 has been held (see [`Avr::hold_clock`]) since the firmware started it,
+    /// the running hold included: Timer1 has counted `cycles() - timer1_start() - held()`.
+    pub fn held(&self) -> u64 {
+        self.held + self.hold.as_ref().map_or(0, |h| self.cycles() - h.since)
+    }
+
+    /// Timer1's state in simavr (the read handler of TCNT1L carries it).
+    fn timer1(&self) -> *mut ffi::avr_timer_t {
+        unsafe {
+            let io = &(*self.avr).io[(reg::TCNT1L - 0x20) as usize];
+            let p = io.r.param as *mut ffi::avr_timer_t;
+            assert!(!p.is_null() && (*p).name == b'1' as _ && (*p).r_tcnt == reg::TCNT1L, "simavr: Timer1 not found");
+            p
+        }
+    }
+
+    /// Holds Timer1 (the firmware's millisecond clock): from now until
+    /// [`Avr::release_clock`] TCNT1 and its prescaler phase stand still, while the CPU, the
+    /// TWI and the other timers run on. For the script runner: the host model's bus
+    /// transactions take no time, so the firmware's clock must not advance during one.
+    ///
+    /// simavr cannot do this through TCCR1B: with the clock-select bits at 0 its TCNT1 reads 0
+    /// (not the count it stopped at), and restarting the clock restarts the count at 0. So the
+    /// hold keeps simavr's own time base of Timer1 (`tov_base`) in step with the cycle counter
+    /// after every instruction, and takes Timer1's overflow and compare timers off the
+    /// schedule until the release (they come back with the cycles they had left). No-op while
+    /// Timer1 does not run or is already held.
+    pub fn hold_clock(&mut self) {
+        if self.hold.is_some() {
+            return;
+        }
+        let p = self.timer1();
+        unsafe {
+            if (*p).tov_cycles == 0 {
+                return;
+            }
+            let avr = self.avr;
+            let now = (*avr).cycle;
+            let mut timers = Vec::new();
+            let mut slot = (*avr).cycle_timers.timer;
+            while !slot.is_null() {
+                if (*slot).param == p as *mut c_void {
+                    timers.push(((*slot).timer, (*slot).when.saturating_sub(now)));
+                }
+                slot = (*slot).next;
+            }
+            for &(f, _) in &timers {
+                ffi::avr_cycle_timer_cancel(avr, f, p as *mut c_void);
+            }
+            self.hold = Some(Hold { k: now - (*p).tov_base, since: self.cycles(), timers });
+        }
+    }
+
+    /// Ends [`Avr::hold_clock`]: Timer1 counts on from where it stood, as if the hold's
+    /// cycles had not happened.
+    pub fn release_clock(&mut self) {
+        let Some(h) = self.hold.take() else { return };
+        let p = self.timer1();
+        unsafe {
+            let now = (*self.avr).cycle;
+            (*p).tov_base = now - h.k;
+            for (f, left) in h.timers {
+                ffi::avr_cycle_timer_register(self.avr, left, f, p as *mut c_void);
+            }
+        }
+        self.held += self.cycles() - h.since;
+    }
+
+    /// True while [`Avr::hold_clock`] holds Timer1.
+    pub fn clock_held(&self) -> bool {
+        self.hold.is_some()
+    }
+
+    /// TCNT1 read through simavr's IO path, as the firmware reads it (like a firmware read, it
+    /// also latches TCNT1H).
+    pub fn read_tcnt1(&mut self) -> u16 {
+        unsafe {
+            let io = (*self.avr).io[(reg::TCNT1L - 0x20) as usize];
+            let lo = (io.r.c.expect("TCNT1L read handler"))(self.avr, reg::TCNT1L, io.r.param);
+            lo as u16 | (self.peek(reg::TCNT1H) as u16) << 8
+        }
+    }
+
     pub fn state(&self) -> i32 {
         unsafe { (*self.avr).state }
     }
@@ -423,7 +526,15 @@ impl Avr {
             inner.pending_set = None;
             inner.pending_enter = None;
             inner.isr_stack.clear();
+            // the reset stopped Timer1 and cleared its timers: nothing is held any more
+            self.hold = None;
+            self.held = 0;
             unsafe { ffi::avr_raise_irq(ffi::avr_io_getirq(self.avr, ioctl(b'i', b'o', b'g', b'C'), 4), 1) };
+        }
+        if let Some(h) = &self.hold {
+            // Timer1 held: its time base moves with the cycle counter
+            let p = self.timer1();
+            unsafe { (*p).tov_base = after - h.k };
         }
         if let (Some(key), Some(p)) = (prof_key, self.profile.as_mut()) {
             *p.entry(key).or_default() += after.saturating_sub(before);

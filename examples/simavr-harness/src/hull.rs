@@ -116,10 +116,18 @@ impl Hull {
     }
 
     /// The cycle at which the firmware's millisecond clock reads `ms` (Timer1 at clk/1024:
-    /// millisecond `ms` begins at count ⌈ms × 125 / 8⌉).
+    /// millisecond `ms` begins at count ⌈ms × 125 / 8⌉), counting the cycles Timer1 was held
+    /// so far ([`Avr::hold_clock`]) as none of its time.
     pub fn ms_cycle(&self, ms: u64) -> u64 {
         let c0 = self.avr.timer1_start().unwrap_or(0);
-        c0 + (ms * 125).div_ceil(8) * 1024
+        c0 + self.avr.held() + (ms * 125).div_ceil(8) * 1024
+    }
+
+    /// Cycles the firmware's clock (Timer1) has counted since it started: the cycles since
+    /// then less those it was held.
+    pub fn clock_cycles(&self) -> u64 {
+        let c0 = self.avr.timer1_start().unwrap_or(0);
+        self.avr.cycles().saturating_sub(c0 + self.avr.held())
     }
 
     /// The firmware's outputs now.

@@ -8,14 +8,22 @@
 //!
 //! Script time `t` (ms since power-on) is the firmware's own clock: millisecond `t` begins at
 //! the Timer1 count where the firmware's clock reads `t`. The host model runs `tick(t)` and then
-//! every bus transaction of that millisecond at the instant `t`. Here the runner waits after the
-//! start of millisecond `t` until the main loop has completed a pass (so `tick(t)` ran), then
-//! runs each transaction, and after each one waits for another complete pass (so the frame was
-//! handled and a new snapshot installed), like a master leaving the bus idle between calls.
-//! All of one millisecond's lines must fit in that millisecond (the host's transactions take
-//! no time, a real bus's do). A line whose work is not done before the firmware's clock reaches
-//! `t + 1` is still run, later than on the host, and recorded in [`Runner::late`]: the
-//! script needs pacing (`run_ms 1` between bursts) to be compared with the host model.
+//! every bus transaction of that millisecond at the instant `t`, in no time. Here the runner
+//! runs to the start of millisecond `t`, then *holds the firmware's clock*
+//! ([`crate::avr::Avr::hold_clock`]: Timer1 stands still, the CPU and the bus run on) and waits
+//! until the main loop has completed a pass (so `tick(t)` ran); each line of that millisecond
+//! then runs with the clock held: its transaction, and another complete pass of the main loop
+//! (the frame handled, a new snapshot installed), like a master leaving the bus idle between
+//! calls. The clock is let go at the end of each line and held again by the next one with no
+//! cycle in between: it runs only when `run_ms` moves script time on. So the firmware sees
+//! every line of millisecond `t` at its own millisecond `t`, however long the bus takes, as the
+//! host model does. The power-on is held the same way: the firmware's clock stands at 0 from
+//! the moment it starts until the main loop's first passes are done (the host's power-on takes
+//! no time either). The hold is the runner's alone; the other tests run in real time.
+//!
+//! A line whose work is still not done before the firmware's clock reaches `t + 1` (which the
+//! hold should make impossible) is recorded in [`Runner::late`]: the firmware saw it later than
+//! the host model does.
 //!
 //! # Lines the firmware cannot emulate
 //!
@@ -43,7 +51,8 @@ pub fn emulatable(cmds: &[(usize, Cmd)]) -> bool {
 }
 
 /// A line whose work did not fit in its millisecond: the firmware saw it later than the host
-/// model does, so its output may differ. Pace the script (`run_ms 1` between bursts).
+/// model does, so its output may differ. With the firmware's clock held during each line's work
+/// (see the module's doc) this means the hold failed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Late {
     /// 1-based script line.
@@ -84,16 +93,24 @@ impl<'a> Runner<'a> {
         Runner { hull, t: 0, settled_for: None, pec: host::PecMode::default(), late: Vec::new(), line: 0 }
     }
 
-    /// Runs to millisecond `t` and until the main loop completed a pass in it.
+    /// Runs to millisecond `t` and until the main loop completed a pass in it, and leaves the
+    /// firmware's clock held there (see the module's doc). The first call boots the firmware,
+    /// its clock held from the moment it starts: the host's power-on takes no time either.
     fn reach(&mut self) -> Result<(), I2cError> {
         if self.hull.avr.timer1_start().is_none() {
             self.hull.boot()?;
+            self.hull.avr.hold_clock();
+            self.hull.settle(2)?;
+            self.settled_for = Some(0);
         }
         if self.settled_for == Some(self.t) {
+            self.hull.avr.hold_clock();
             return Ok(());
         }
+        self.hull.avr.release_clock();
         let at = self.hull.ms_cycle(self.t);
         self.hull.avr.run_until(at)?;
+        self.hull.avr.hold_clock();
         self.hull.settle(2)?;
         self.settled_for = Some(self.t);
         Ok(())
@@ -101,8 +118,7 @@ impl<'a> Runner<'a> {
 
     /// Firmware time in ms (fractional), on the firmware's own clock.
     fn fw_ms(&self) -> f64 {
-        let c0 = self.hull.avr.timer1_start().unwrap_or(0);
-        (self.hull.avr.cycles().saturating_sub(c0)) as f64 / 16_000.0
+        self.hull.clock_cycles() as f64 / 16_000.0
     }
 
     /// Records the current line as late unless its work finished before millisecond `t + 1`
@@ -115,7 +131,11 @@ impl<'a> Runner<'a> {
 
     /// Runs one command, writing what it prints to `out`.
     pub fn exec(&mut self, cmd: &Cmd, out: &mut dyn Write) -> io::Result<()> {
-        self.exec_inner(cmd, out)?;
+        let r = self.exec_inner(cmd, out);
+        // the firmware's clock runs again between lines (no cycles pass in between when
+        // `run` plays them)
+        self.hull.avr.release_clock();
+        r?;
         if matches!(cmd, Cmd::RunMs(_) | Cmd::Write(_) | Cmd::Read(_) | Cmd::WriteRead(..) | Cmd::Outputs) {
             self.check_fits();
         }

@@ -321,16 +321,69 @@ fn random_transactions_keep_the_estop_invariant() {
     }
 }
 
+/// The script runner's clock hold (`Avr::hold_clock`): while held, TCNT1 stands still and the
+/// firmware's clock with it, while the CPU and the bus run on (a transaction is taken and
+/// handled); after the release Timer1 counts on from where it stood. Checked against the
+/// cycle count less the held cycles, at random instants and on both sides of count edges,
+/// over a Timer1 wrap (4.19 s): no count is lost or gained, the prescaler phase neither.
+#[test]
+fn clock_hold_stops_timer1_without_losing_counts() {
+    let _g = lock();
+    let mut h = boot(400_000);
+    let mut rng = Rng(0x5EED_0001);
+    let count = |h: &Hull| (h.clock_cycles() / 1024 % 65536) as u16;
+    let mut held_total = 0;
+    for i in 0..300u32 {
+        h.avr.run_cycles(1 + rng.below(60_000) as u64).unwrap();
+        if i % 3 == 0 {
+            // just before / after a count edge
+            let c = h.clock_cycles();
+            let edge = h.avr.cycles() + (1024 - c % 1024);
+            h.avr.run_until(edge - 1 - rng.below(2) as u64).unwrap();
+        }
+        let before = h.avr.read_tcnt1();
+        assert_eq!(before, count(&h), "#{i}: TCNT1 = counted cycles / 1024");
+        let fw = h.clock_cycles();
+        let c0 = h.avr.cycles();
+        h.avr.hold_clock();
+        assert!(h.avr.clock_held());
+        let lights = i % 2 == 0;
+        h.write(&[0x40, lights as u8]).unwrap();
+        h.settle(2).unwrap();
+        h.avr.run_cycles(rng.below(20_000) as u64).unwrap();
+        assert_eq!(h.avr.read_tcnt1(), before, "#{i}: TCNT1 stands still while held");
+        assert_eq!(h.clock_cycles(), fw, "#{i}");
+        assert_eq!(h.outputs().level[3], lights, "#{i}: the frame was handled during the hold");
+        h.avr.release_clock();
+        held_total += h.avr.cycles() - c0;
+        assert_eq!(h.avr.held(), held_total, "#{i}");
+        assert_eq!(h.avr.read_tcnt1(), before, "#{i}: resumes where it stood");
+        h.avr.run_cycles(1 + rng.below(4) as u64).unwrap();
+        assert_eq!(h.avr.read_tcnt1(), count(&h), "#{i}: and counts on in phase");
+    }
+    // past a Timer1 wrap: the overflow came back on schedule, shifted by the holds
+    let held = h.avr.held();
+    assert!(held > 300 * 10_000, "held {held} cycles");
+    for _ in 0..50 {
+        h.avr.run_cycles(100 * MS + rng.below(20_000) as u64).unwrap();
+        assert_eq!(h.avr.read_tcnt1(), count(&h));
+    }
+    assert!(h.clock_cycles() > 65536 * 1024, "ran past a wrap");
+    assert_eq!(h.avr.held(), held);
+    // and the firmware's own clock agrees: its uptime (0xF3 bytes 1-4, the last tick's
+    // millisecond) is the counted time, not the cycles since its start (held > 180 ms)
+    w(&mut h, &[0xF3]);
+    let c = h.read(27).unwrap();
+    let uptime = u32::from_le_bytes([c[1], c[2], c[3], c[4]]) as u64;
+    let ms = h.clock_cycles() / 1024 * 8 / 125;
+    assert!(uptime == ms || uptime + 1 == ms, "uptime {uptime} ms, clock {ms} ms");
+}
+
 /// Every shipped script that uses only emulatable lines prints the same bytes here as on the
 /// host model (`examples/scripts/*.hull`; the host side runs the virtual hull's own code).
-///
-/// Ignored (run it with `cargo test --release -- --ignored`): the host model's transactions
-/// take no time, while here each one takes a bus transfer and a main-loop pass (about
-/// 0.4-0.7 ms at 400 kHz), so a burst of lines at one script millisecond spills into the next
-/// ones and outputs sampled at a ramp step, a blink edge or a timeout differ by a millisecond
-/// (blink, errors, estop, ext_link_loss, spec_python). Tracked in issue 3.
+/// The runner holds the firmware's clock during each line's work (`script` module doc), so
+/// the emulated transactions take no firmware time, as the host model's.
 #[test]
-#[ignore = "the emulated bus takes time the host model's does not: bursts spill over millisecond edges (issue 3)"]
 fn shipped_scripts_match_the_host_model() {
     let _g = lock();
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts");
@@ -357,7 +410,7 @@ fn shipped_scripts_match_the_host_model() {
         if !runner.late.is_empty() {
             let lines: Vec<String> = runner.late.iter().take(5).map(|l| format!("  {l}")).collect();
             failures.push(format!(
-                "{}: {} line(s) did not fit in their millisecond on a 400 kHz bus (pace the script with run_ms):\n{}",
+                "{}: {} line(s) did not fit in their millisecond on a 400 kHz bus (the clock hold failed):\n{}",
                 f.display(),
                 runner.late.len(),
                 lines.join("\n")
