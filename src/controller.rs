@@ -610,9 +610,15 @@ impl Controller {
         for m in Motor::ALL {
             hw.drive(m, levels.motor(m));
         }
-        for o in Output::ALL {
-            hw.set(o, levels.output(o));
-        }
+        // One call per output rather than a loop over `Output::ALL`: on AVR the array would be
+        // a constant in SRAM.
+        let mut set = |o| hw.set(o, levels.output(o));
+        set(Output::Laser);
+        set(Output::Ir);
+        set(Output::Cannon);
+        set(Output::FrontLight);
+        set(Output::RearLight);
+        set(Output::Relay);
     }
 
     /// The counters.

@@ -212,6 +212,14 @@ pub struct Target {
     queue: [RawFrame; QUEUE],
     queue_head: u8,
     queue_len: u8,
+    /// Length of `read_query`'s response, PEC excluded ([`Target::response_len`]): set when a
+    /// read starts and when a snapshot is installed, so serving a byte does not recompute it.
+    //
+    // Declared last: on the ATmega328P the snapshot install copies `responses` with
+    // compiler-builtins' `memcpy`, which is much slower (about 1,200 instead of 700 cycles with
+    // interrupts off) when source and destination differ in address parity; a field before
+    // `responses` shifts it by one byte.
+    read_len: u8,
 }
 
 impl Target {
@@ -226,6 +234,7 @@ impl Target {
             combined: false,
             selected: Query::Status,
             read_query: Query::Status,
+            read_len: 1,
             read_pos: 0,
             read_pec: Pec::new(),
             read_pec_fresh: false,
@@ -284,6 +293,7 @@ impl Target {
             Direction::Read => {
                 self.phase = Phase::Reading;
                 self.read_query = self.selected;
+                self.read_len = self.response_len(self.selected);
                 self.read_pos = 0;
                 self.read_pec = if self.combined {
                     self.write_pec
@@ -308,10 +318,10 @@ impl Target {
     /// the clock. Follow it with [`Target::advance_read`].
     #[inline]
     pub fn peek_read(&self) -> u8 {
-        let i = self.read_pos as usize;
-        let len = self.read_len();
+        let i = self.read_pos;
+        let len = self.read_len;
         if i < len {
-            self.response_byte(self.read_query, i)
+            self.response_byte(self.read_query, i as usize)
         } else if i == len {
             self.read_pec_value()
         } else {
@@ -329,9 +339,11 @@ impl Target {
             self.read_pec = self.read_pec.update(read_address(self.address));
             self.read_pec_fresh = false;
         }
-        let i = self.read_pos as usize;
-        if i < self.read_len() {
-            self.read_pec = self.read_pec.update(self.response_byte(self.read_query, i));
+        let i = self.read_pos;
+        if i < self.read_len {
+            self.read_pec = self
+                .read_pec
+                .update(self.response_byte(self.read_query, i as usize));
         }
         self.read_pos = self.read_pos.saturating_add(1);
     }
@@ -342,7 +354,7 @@ impl Target {
         if self.phase != Phase::Reading {
             return 0;
         }
-        (self.read_len() + 1).saturating_sub(self.read_pos as usize)
+        (self.read_len as usize + 1).saturating_sub(self.read_pos as usize)
     }
 
     /// [`Target::peek_read`] then [`Target::advance_read`]. Outside a read, 0x00.
@@ -356,11 +368,26 @@ impl Target {
         b
     }
 
-    fn read_len(&self) -> usize {
-        if self.read_query.is_extension() {
-            self.responses.ext_len as usize
-        } else {
-            self.read_query.response_len()
+    /// The length of `q`'s response in the installed snapshot, PEC excluded.
+    ///
+    /// The extension arms return a loaded value, not a constant, so LLVM cannot turn this
+    /// `match` into a lookup table (which on AVR would sit in SRAM). Not inlined: the board's
+    /// interrupt starts reads in several places, and it runs once per read, not per byte.
+    #[inline(never)]
+    fn response_len(&self, q: Query) -> u8 {
+        match q {
+            Query::Battery => const { Query::Battery.response_len() as u8 },
+            Query::Position => const { Query::Position.response_len() as u8 },
+            Query::CannonStatus => const { Query::CannonStatus.response_len() as u8 },
+            Query::Status => const { Query::Status.response_len() as u8 },
+            Query::Gps => const { Query::Gps.response_len() as u8 },
+            Query::AllSensors => const { Query::AllSensors.response_len() as u8 },
+            Query::GpsPrecise
+            | Query::Telemetry
+            | Query::Diagnostics
+            | Query::Version
+            | Query::Counters
+            | Query::Options => self.responses.ext_len,
         }
     }
 
@@ -484,6 +511,7 @@ impl Target {
     /// effect on the new snapshot.
     pub fn install(&mut self, responses: &Responses) {
         self.responses = *responses;
+        self.read_len = self.response_len(self.read_query);
         self.status_was_read = self.notes.status_read.is_some();
     }
 

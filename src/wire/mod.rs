@@ -145,35 +145,39 @@ impl Code {
 }
 
 /// A query: a code whose write selects what the next read returns (spec §4, PROTOCOL.md §6).
+///
+/// Each variant's discriminant is its code, so [`Query::code`] is a cast and
+/// [`Query::from_code`] a range check: no lookup table (on AVR one would take SRAM).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
+#[repr(u8)]
 pub enum Query {
     /// 0xE0, 5 bytes.
-    Battery,
+    Battery = 0xE0,
     /// 0xE1, 4 bytes.
-    Position,
+    Position = 0xE1,
     /// 0xE2, 1 byte.
-    CannonStatus,
+    CannonStatus = 0xE2,
     /// 0xE3, 8 bytes.
-    Gps,
+    Gps = 0xE3,
     /// 0xEF, 16 bytes.
-    AllSensors,
+    AllSensors = 0xEF,
     /// 0xF0, 1 byte; selected after reset (PROTOCOL.md §1).
     #[default]
-    Status,
+    Status = 0xF0,
     /// 0xE4 (**ext**), 15 bytes: see [`response::GpsPrecise`].
-    GpsPrecise,
+    GpsPrecise = 0xE4,
     /// 0xE5 (**ext**), 3 bytes + the selected fields: see [`response::Telemetry`].
-    Telemetry,
+    Telemetry = 0xE5,
     /// 0xF1 (**ext**), 32 bytes: the code, then an ASCII summary padded with NUL.
-    Diagnostics,
+    Diagnostics = 0xF1,
     /// 0xF2 (**ext**), 9 bytes: see [`response::Version`].
-    Version,
+    Version = 0xF2,
     /// 0xF3 (**ext**), 27 bytes: see [`response::CountersReport`].
-    Counters,
+    Counters = 0xF3,
     /// 0xF4 (**ext**), 7 bytes: see [`response::Options`].
-    Options,
+    Options = 0xF4,
 }
 
 impl Query {
@@ -205,39 +209,33 @@ impl Query {
 
     /// The query a code selects, if it is one.
     pub const fn from_code(code: u8) -> Option<Query> {
+        // Two ranges, each a match whose every arm returns the variant equal to `code`: LLVM
+        // folds each to `code` itself, where one match over both would become a lookup table
+        // (in SRAM on AVR) because of the hole between them.
         match code {
-            0xE0 => Some(Query::Battery),
-            0xE1 => Some(Query::Position),
-            0xE2 => Some(Query::CannonStatus),
-            0xE3 => Some(Query::Gps),
-            0xE4 => Some(Query::GpsPrecise),
-            0xE5 => Some(Query::Telemetry),
-            0xEF => Some(Query::AllSensors),
-            0xF0 => Some(Query::Status),
-            0xF1 => Some(Query::Diagnostics),
-            0xF2 => Some(Query::Version),
-            0xF3 => Some(Query::Counters),
-            0xF4 => Some(Query::Options),
+            0xE0..=0xE5 => Some(match code {
+                0xE0 => Query::Battery,
+                0xE1 => Query::Position,
+                0xE2 => Query::CannonStatus,
+                0xE3 => Query::Gps,
+                0xE4 => Query::GpsPrecise,
+                _ => Query::Telemetry,
+            }),
+            0xEF..=0xF4 => Some(match code {
+                0xEF => Query::AllSensors,
+                0xF0 => Query::Status,
+                0xF1 => Query::Diagnostics,
+                0xF2 => Query::Version,
+                0xF3 => Query::Counters,
+                _ => Query::Options,
+            }),
             _ => None,
         }
     }
 
     /// Its command code.
     pub const fn code(self) -> u8 {
-        match self {
-            Query::Battery => 0xE0,
-            Query::Position => 0xE1,
-            Query::CannonStatus => 0xE2,
-            Query::Gps => 0xE3,
-            Query::GpsPrecise => 0xE4,
-            Query::Telemetry => 0xE5,
-            Query::AllSensors => 0xEF,
-            Query::Status => 0xF0,
-            Query::Diagnostics => 0xF1,
-            Query::Version => 0xF2,
-            Query::Counters => 0xF3,
-            Query::Options => 0xF4,
-        }
+        self as u8
     }
 
     /// True for the extension queries of PROTOCOL.md §6.

@@ -832,10 +832,10 @@ impl Ascii {
         }
     }
 
-    fn text(&mut self, t: &[u8]) {
-        for &b in t {
-            self.byte(b);
-        }
+    /// Two bytes, passed by value: a `&[u8]` literal would be a constant in SRAM on AVR.
+    fn pair(&mut self, [a, b]: [u8; 2]) {
+        self.byte(a);
+        self.byte(b);
     }
 
     fn decimal(&mut self, v: u32) {
@@ -879,19 +879,19 @@ pub fn diagnostics(
         len: 0,
     };
     a.byte(0xF1);
-    a.text(b"HC");
+    a.pair(*b"HC");
     a.decimal(version.major as u32);
     a.byte(b'.');
     a.decimal(version.minor as u32);
     a.byte(b'.');
     a.decimal(version.patch as u32);
-    a.text(b" S");
+    a.pair(*b" S");
     a.hex(status.bits());
-    a.text(b" E");
+    a.pair(*b" E");
     a.decimal(last_error as u32);
-    a.text(b" B");
+    a.pair(*b" B");
     a.decimal(battery_cv as u32);
-    a.text(b" U");
+    a.pair(*b" U");
     a.decimal(uptime_s);
     a.out
 }

@@ -371,11 +371,13 @@ fn clock_hold_stops_timer1_without_losing_counts() {
     assert!(h.clock_cycles() > 65536 * 1024, "ran past a wrap");
     assert_eq!(h.avr.held(), held);
     // and the firmware's own clock agrees: its uptime (0xF3 bytes 1-4, the last tick's
-    // millisecond) is the counted time, not the cycles since its start (held > 180 ms)
+    // millisecond) is the counted time, not the cycles since its start (held > 180 ms).
+    // Compared with the clock when the read starts: the read serves the snapshot installed
+    // before it, and its 28 bytes at 400 kHz (0.7 ms) may cross a millisecond edge.
     w(&mut h, &[0xF3]);
+    let ms = h.clock_cycles() / 1024 * 8 / 125;
     let c = h.read(27).unwrap();
     let uptime = u32::from_le_bytes([c[1], c[2], c[3], c[4]]) as u64;
-    let ms = h.clock_cycles() / 1024 * 8 / 125;
     assert!(uptime == ms || uptime + 1 == ms, "uptime {uptime} ms, clock {ms} ms");
 }
 
