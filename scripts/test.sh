@@ -51,6 +51,10 @@ if want boards; then
            END{f=s[".boot2"]+s[".vector_table"]+s[".text"]+s[".rodata"]+s[".data"];
                r=s[".data"]+s[".bss"]+s[".uninit"];
                printf "RP2040 flash %d B, static RAM %d B (of which .uninit %d B RTT buffer)\n", f, r, s[".uninit"]}'
+  say "ATmega328P firmware and simavr harness: rustfmt, harness clippy"
+  (cd examples/atmega328p && cargo +stable fmt -- --check)
+  (cd examples/simavr-harness && cargo +stable fmt -- --check \
+     && cargo +stable clippy --release --all-targets -- -D warnings)
   say "ATmega328P firmware: build, emulation suite in simavr, budget report"
   # AVR_BUDGET_GATE=0: print the budget table without failing on it (see issue 3's notes:
   # the budgets are not met yet). The emulation suite itself must pass.

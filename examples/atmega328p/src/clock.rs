@@ -39,7 +39,11 @@ impl Clock {
             write_volatile(TCCR1A, 0);
             write_volatile(TCCR1B, 0x05); // CS12 | CS10: clk/1024
         }
-        Clock { last: tcnt1(), rem: 0, ms: 0 }
+        Clock {
+            last: tcnt1(),
+            rem: 0,
+            ms: 0,
+        }
     }
 
     /// Milliseconds since [`Clock::start`].

@@ -128,7 +128,9 @@ pub fn event() -> Event {
     match st {
         0x60 | 0x68 | 0x70 | 0x78 => Event::StartWrite,
         0x80 | 0x88 | 0x90 | 0x98 => Event::Received(rx),
-        0xA0 => Event::Stop { repeated: pins & SDA_MASK == 0 },
+        0xA0 => Event::Stop {
+            repeated: pins & SDA_MASK == 0,
+        },
         0xA8 | 0xB0 => Event::StartRead,
         0xB8 => Event::Sent,
         0xC0 | 0xC8 => Event::ReadDone,

@@ -26,7 +26,13 @@ fn main() {
         "traffic" => {
             h.avr.profile_start();
             for _ in 0..20 {
-                for (b, n) in [(&[0x20u8, 150][..], 0usize), (&[0xEF], 16), (&[0xF0], 1), (&[0xE0], 5), (&[], 3)] {
+                for (b, n) in [
+                    (&[0x20u8, 150][..], 0usize),
+                    (&[0xEF], 16),
+                    (&[0xF0], 1),
+                    (&[0xE0], 5),
+                    (&[], 3),
+                ] {
                     if n == 0 {
                         h.write(b).unwrap()
                     } else if b.is_empty() {
@@ -44,7 +50,10 @@ fn main() {
     if let Some(path) = std::env::var_os("CALLS_OUT") {
         let mut c: Vec<_> = calls.into_iter().collect();
         c.sort();
-        let text: String = c.iter().map(|(pc, (n, cyc))| format!("{pc:x} {n} {cyc}\n")).collect();
+        let text: String = c
+            .iter()
+            .map(|(pc, (n, cyc))| format!("{pc:x} {n} {cyc}\n"))
+            .collect();
         std::fs::write(path, text).unwrap();
     }
     let mut v: Vec<_> = h.avr.profile_take().into_iter().collect();

@@ -175,15 +175,28 @@ pub struct Avr {
     held: u64,
     profile: Option<std::collections::HashMap<(u32, bool), u64>>,
     /// call-site pc -> (calls, inclusive cycles), and the shadow stack of open calls
-    calls: Option<(std::collections::HashMap<u32, (u64, u64)>, Vec<(u32, u64)>)>,
+    calls: Option<CallProfile>,
 }
 
-unsafe extern "C" fn wake_timer(_avr: *mut ffi::avr_t, _when: ffi::avr_cycle_count_t, _p: *mut c_void) -> ffi::avr_cycle_count_t {
+/// Call-site pc -> (calls, inclusive cycles), and the shadow stack of open calls (site, start).
+type CallProfile = (std::collections::HashMap<u32, (u64, u64)>, Vec<(u32, u64)>);
+
+unsafe extern "C" fn wake_timer(
+    _avr: *mut ffi::avr_t,
+    _when: ffi::avr_cycle_count_t,
+    _p: *mut c_void,
+) -> ffi::avr_cycle_count_t {
     0
 }
 
 /// simavr's logger, silenced: its loader prints "Loaded N bytes" to stdout at every load.
-unsafe extern "C" fn quiet_logger(_avr: *mut ffi::avr_t, _level: std::os::raw::c_int, _f: *const std::os::raw::c_char, _ap: *mut ffi::__va_list_tag) {}
+unsafe extern "C" fn quiet_logger(
+    _avr: *mut ffi::avr_t,
+    _level: std::os::raw::c_int,
+    _f: *const std::os::raw::c_char,
+    _ap: *mut ffi::__va_list_tag,
+) {
+}
 
 unsafe extern "C" fn no_sleep(_avr: *mut ffi::avr_t, _how_long: ffi::avr_cycle_count_t) {}
 
@@ -211,7 +224,12 @@ unsafe extern "C" fn on_twcr_write(avr: *mut ffi::avr_t, _addr: u16, v: u8, para
     if v & TWINT != 0 {
         if let Some((status, set)) = inner.pending_set.take() {
             let isr_enter = inner.pending_enter.take();
-            inner.stretches.push(Stretch { status, set, isr_enter, release: w.cycle });
+            inner.stretches.push(Stretch {
+                status,
+                set,
+                isr_enter,
+                release: w.cycle,
+            });
         }
     }
     inner.twcr_writes.push_back(w);
@@ -226,7 +244,11 @@ unsafe extern "C" fn on_tccr1b_write(avr: *mut ffi::avr_t, addr: u16, v: u8, par
     let _ = addr;
 }
 
-unsafe extern "C" fn on_vector<const V: u8>(_irq: *mut ffi::avr_irq_t, value: u32, param: *mut c_void) {
+unsafe extern "C" fn on_vector<const V: u8>(
+    _irq: *mut ffi::avr_irq_t,
+    value: u32,
+    param: *mut c_void,
+) {
     let (inner, avr) = &*(param as *const (*mut Inner, *mut ffi::avr_t));
     let inner = &mut **inner;
     let now = inner.base + (**avr).cycle;
@@ -238,18 +260,35 @@ unsafe extern "C" fn on_vector<const V: u8>(_irq: *mut ffi::avr_irq_t, value: u3
         inner.isr_stack.push((V, twsr, now));
     } else if let Some((vector, twsr, enter)) = inner.isr_stack.pop() {
         // `now` is the start of RETI (cycles are added after an instruction): +4 for RETI
-        inner.isr_runs.push(IsrRun { vector, twsr, enter, exit: now + 4 });
+        inner.isr_runs.push(IsrRun {
+            vector,
+            twsr,
+            enter,
+            exit: now + 4,
+        });
     }
 }
 
-unsafe extern "C" fn on_port<const P: u8>(_irq: *mut ffi::avr_irq_t, value: u32, param: *mut c_void) {
+unsafe extern "C" fn on_port<const P: u8>(
+    _irq: *mut ffi::avr_irq_t,
+    value: u32,
+    param: *mut c_void,
+) {
     let (inner, avr) = &*(param as *const (*mut Inner, *mut ffi::avr_t));
-    (**inner).pin_changes.push(((**inner).base + (**avr).cycle, P, value as u8));
+    (**inner)
+        .pin_changes
+        .push(((**inner).base + (**avr).cycle, P, value as u8));
 }
 
-unsafe extern "C" fn on_pwm<const T: u8, const C: u8>(_irq: *mut ffi::avr_irq_t, value: u32, param: *mut c_void) {
+unsafe extern "C" fn on_pwm<const T: u8, const C: u8>(
+    _irq: *mut ffi::avr_irq_t,
+    value: u32,
+    param: *mut c_void,
+) {
     let (inner, avr) = &*(param as *const (*mut Inner, *mut ffi::avr_t));
-    (**inner).pwm_changes.push(((**inner).base + (**avr).cycle, T, C, value));
+    (**inner)
+        .pwm_changes
+        .push(((**inner).base + (**avr).cycle, T, C, value));
 }
 
 impl Avr {
@@ -267,7 +306,12 @@ impl Avr {
             (*avr).sleep = Some(no_sleep);
             let path = CString::new(elf.to_str().unwrap()).unwrap();
             let mut fw: Box<ffi::elf_firmware_t> = Box::new(std::mem::zeroed());
-            assert_eq!(ffi::elf_read_firmware(path.as_ptr(), &mut *fw), 0, "cannot read ELF {}", elf.display());
+            assert_eq!(
+                ffi::elf_read_firmware(path.as_ptr(), &mut *fw),
+                0,
+                "cannot read ELF {}",
+                elf.display()
+            );
             ffi::avr_load_firmware(avr, &mut *fw);
             (*avr).frequency = freq;
             (*avr).vcc = 5000;
@@ -284,7 +328,12 @@ impl Avr {
             ffi::avr_irq_register_notify(status, Some(on_twi_status), ctx);
             let twi_in = ffi::avr_io_getirq(avr, twi, ffi::TWI_IRQ_INPUT as i32);
             ffi::avr_register_io_write(avr, reg::TWCR, Some(on_twcr_write), inner as *mut c_void);
-            ffi::avr_register_io_write(avr, reg::TCCR1B, Some(on_tccr1b_write), inner as *mut c_void);
+            ffi::avr_register_io_write(
+                avr,
+                reg::TCCR1B,
+                Some(on_tccr1b_write),
+                inner as *mut c_void,
+            );
 
             let hook = |v: u8, f: ffi::avr_irq_notify_t| {
                 let irq = ffi::avr_get_interrupt_irq(avr, v);
@@ -299,10 +348,18 @@ impl Avr {
                 (b'C', on_port::<b'C'>),
                 (b'D', on_port::<b'D'>),
             ] {
-                let irq = ffi::avr_io_getirq(avr, ioctl(b'i', b'o', b'g', p), ffi::IOPORT_IRQ_PIN_ALL as i32);
+                let irq = ffi::avr_io_getirq(
+                    avr,
+                    ioctl(b'i', b'o', b'g', p),
+                    ffi::IOPORT_IRQ_PIN_ALL as i32,
+                );
                 ffi::avr_irq_register_notify(irq, Some(f), ctx);
             }
-            let pwm: [(u8, u8, unsafe extern "C" fn(*mut ffi::avr_irq_t, u32, *mut c_void)); 6] = [
+            let pwm: [(
+                u8,
+                u8,
+                unsafe extern "C" fn(*mut ffi::avr_irq_t, u32, *mut c_void),
+            ); 6] = [
                 (b'0', 0, on_pwm::<b'0', 0>),
                 (b'0', 1, on_pwm::<b'0', 1>),
                 (b'1', 0, on_pwm::<b'1', 0>),
@@ -311,7 +368,11 @@ impl Avr {
                 (b'2', 1, on_pwm::<b'2', 1>),
             ];
             for (t, c, f) in pwm {
-                let irq = ffi::avr_io_getirq(avr, ioctl(b't', b'm', b'r', t), ffi::TIMER_IRQ_OUT_PWM0 as i32 + c as i32);
+                let irq = ffi::avr_io_getirq(
+                    avr,
+                    ioctl(b't', b'm', b'r', t),
+                    ffi::TIMER_IRQ_OUT_PWM0 as i32 + c as i32,
+                );
                 ffi::avr_irq_register_notify(irq, Some(f), ctx);
             }
 
@@ -385,7 +446,10 @@ impl Avr {
         unsafe {
             let io = &(*self.avr).io[(reg::TCNT1L - 0x20) as usize];
             let p = io.r.param as *mut ffi::avr_timer_t;
-            assert!(!p.is_null() && (*p).name == b'1' as _ && (*p).r_tcnt == reg::TCNT1L, "simavr: Timer1 not found");
+            assert!(
+                !p.is_null() && (*p).name == b'1' as _ && (*p).r_tcnt == reg::TCNT1L,
+                "simavr: Timer1 not found"
+            );
             p
         }
     }
@@ -423,7 +487,11 @@ impl Avr {
             for &(f, _) in &timers {
                 ffi::avr_cycle_timer_cancel(avr, f, p as *mut c_void);
             }
-            self.hold = Some(Hold { k: now - (*p).tov_base, since: self.cycles(), timers });
+            self.hold = Some(Hold {
+                k: now - (*p).tov_base,
+                since: self.cycles(),
+                timers,
+            });
         }
     }
 
@@ -499,12 +567,14 @@ impl Avr {
         } else {
             None
         };
-        if self.calls.is_some() {
+        let site = self.calls.is_some().then(|| {
             let pc = self.pc();
-            let op = self.flash_word(pc);
-            let abs = unsafe { (*self.inner).base + before };
+            (pc, self.flash_word(pc), unsafe {
+                (*self.inner).base + before
+            })
+        });
+        if let (Some((pc, op, abs)), Some(c)) = (site, self.calls.as_mut()) {
             let is_call = op & 0xFE0E == 0x940E || op & 0xF000 == 0xD000 || op == 0x9509;
-            let c = self.calls.as_mut().unwrap();
             if is_call {
                 c.1.push((pc, abs));
             } else if op == 0x9508 {
@@ -529,7 +599,12 @@ impl Avr {
             // the reset stopped Timer1 and cleared its timers: nothing is held any more
             self.hold = None;
             self.held = 0;
-            unsafe { ffi::avr_raise_irq(ffi::avr_io_getirq(self.avr, ioctl(b'i', b'o', b'g', b'C'), 4), 1) };
+            unsafe {
+                ffi::avr_raise_irq(
+                    ffi::avr_io_getirq(self.avr, ioctl(b'i', b'o', b'g', b'C'), 4),
+                    1,
+                )
+            };
         }
         if let Some(h) = &self.hold {
             // Timer1 held: its time base moves with the cycle counter
@@ -551,7 +626,14 @@ impl Avr {
         if target > now {
             // a sleeping CPU jumps straight to the next cycle timer: put one at `target`
             // so that the harness gets control back on time
-            unsafe { ffi::avr_cycle_timer_register(self.avr, target - now, Some(wake_timer), std::ptr::null_mut()) };
+            unsafe {
+                ffi::avr_cycle_timer_register(
+                    self.avr,
+                    target - now,
+                    Some(wake_timer),
+                    std::ptr::null_mut(),
+                )
+            };
         }
         while self.cycles() < target {
             self.step()?;
@@ -581,10 +663,18 @@ impl Avr {
     }
     /// Output latch of port 'B' / 'C' / 'D'.
     pub fn port(&self, p: char) -> u8 {
-        self.peek(match p { 'B' => reg::PORTB, 'C' => reg::PORTC, _ => reg::PORTD })
+        self.peek(match p {
+            'B' => reg::PORTB,
+            'C' => reg::PORTC,
+            _ => reg::PORTD,
+        })
     }
     pub fn ddr(&self, p: char) -> u8 {
-        self.peek(match p { 'B' => reg::DDRB, 'C' => reg::DDRC, _ => reg::DDRD })
+        self.peek(match p {
+            'B' => reg::DDRB,
+            'C' => reg::DDRC,
+            _ => reg::DDRD,
+        })
     }
     /// Drive an input pin from outside (IOPORT_IRQ_PINn).
     pub fn drive_pin(&mut self, p: char, bit: u8, high: bool) {
@@ -596,7 +686,11 @@ impl Avr {
     /// Put `mv` millivolts on ADC channel `ch` (sampled at the next conversion).
     pub fn set_adc_mv(&mut self, ch: u8, mv: u32) {
         unsafe {
-            let irq = ffi::avr_io_getirq(self.avr, ioctl(b'a', b'd', b'c', b'0'), ffi::ADC_IRQ_ADC0 as i32 + ch as i32);
+            let irq = ffi::avr_io_getirq(
+                self.avr,
+                ioctl(b'a', b'd', b'c', b'0'),
+                ffi::ADC_IRQ_ADC0 as i32 + ch as i32,
+            );
             ffi::avr_raise_irq(irq, mv);
         }
     }
@@ -643,7 +737,10 @@ impl Avr {
             }
             if self.cycles() - start > self.stretch_timeout_cycles {
                 let status = self.peek(reg::TWSR) & 0xF8;
-                return Err(I2cError::Stretched { status, cycles: self.cycles() - start });
+                return Err(I2cError::Stretched {
+                    status,
+                    cycles: self.cycles() - start,
+                });
             }
             self.step()?;
         }
@@ -661,14 +758,16 @@ impl Avr {
     fn start(&mut self, addr: u8, read: bool) -> Result<TwcrWrite, I2cError> {
         // START (or Sr) + 9 clocks for the address byte, measured from the last bus event;
         // simavr adds its own 144 cycles between our message and TWINT.
-        let t = self.last_bus_event + (10 * self.freq as u64 / self.scl_hz as u64).saturating_sub(144);
+        let t =
+            self.last_bus_event + (10 * self.freq as u64 / self.scl_hz as u64).saturating_sub(144);
         self.run_until(t)?;
         self.inner().twcr_writes.clear();
         // A bare START first resets simavr's TWI state: otherwise a slave that was addressed
         // before takes the WRITE flag of START|ADDR|WRITE as a data byte (model quirk).
         self.send(ffi::TWI_COND_START, 0, 0);
         let before = self.inner().status_events;
-        let flags = ffi::TWI_COND_START | ffi::TWI_COND_ADDR | if read { 0 } else { ffi::TWI_COND_WRITE };
+        let flags =
+            ffi::TWI_COND_START | ffi::TWI_COND_ADDR | if read { 0 } else { ffi::TWI_COND_WRITE };
         self.send(flags, addr, addr << 1 | read as u8);
         let deadline = self.cycles() + 144 + self.byte_cycles() + 64;
         while self.inner().status_events == before {
@@ -705,7 +804,10 @@ impl Avr {
     /// STOP (or repeated START: the slave sees the same 0xA0) after a write phase.
     fn stop_after_write(&mut self, rel: u64, repeated: bool) -> Result<(), I2cError> {
         // ~1 SCL period for the STOP setup
-        let t = rel + (self.freq as u64 / self.scl_hz as u64).saturating_sub(144).max(1);
+        let t = rel
+            + (self.freq as u64 / self.scl_hz as u64)
+                .saturating_sub(144)
+                .max(1);
         self.run_until(t)?;
         // A repeated START to 0x08 leaves SDA low for the address's first bits; a STOP leaves
         // the bus idle (SDA high). The model sees both as STOP (status 0xA0, as the hardware).
@@ -737,7 +839,11 @@ impl Avr {
             self.wait_byte_time(rel)?;
             let last = i == n;
             // master ACKs byte i-1 unless it is the last one
-            self.send(ffi::TWI_COND_READ | if last { 0 } else { ffi::TWI_COND_ACK }, addr, 0);
+            self.send(
+                ffi::TWI_COND_READ | if last { 0 } else { ffi::TWI_COND_ACK },
+                addr,
+                0,
+            );
             let w = self.wait_release()?;
             rel = w.cycle;
             if !last {

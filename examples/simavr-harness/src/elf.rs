@@ -18,7 +18,10 @@ fn u32le(b: &[u8], o: usize) -> u32 {
     u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]])
 }
 fn cstr(b: &[u8], o: usize) -> String {
-    let end = b[o..].iter().position(|&c| c == 0).map_or(b.len(), |e| o + e);
+    let end = b[o..]
+        .iter()
+        .position(|&c| c == 0)
+        .map_or(b.len(), |e| o + e);
     String::from_utf8_lossy(&b[o..end]).into_owned()
 }
 
@@ -66,6 +69,9 @@ impl Elf {
 
     /// Size of a section, 0 when absent.
     pub fn section_size(&self, name: &str) -> u32 {
-        self.sections.iter().find(|s| s.0 == name).map_or(0, |s| s.2)
+        self.sections
+            .iter()
+            .find(|s| s.0 == name)
+            .map_or(0, |s| s.2)
     }
 }

@@ -16,17 +16,22 @@ pub const F_CPU: u32 = 16_000_000;
 
 /// The firmware ELF: `$HULL_ELF`, else the release build next to this crate.
 pub fn default_elf() -> PathBuf {
-    std::env::var_os("HULL_ELF").map(PathBuf::from).unwrap_or_else(|| {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../atmega328p/target/avr-none/release/hull.elf")
-    })
+    std::env::var_os("HULL_ELF")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../atmega328p/target/avr-none/release/hull.elf")
+        })
 }
 
 /// The `stall-test` firmware ELF: `$HULL_STALL_ELF`, else `target/stall` of the firmware crate.
 pub fn stall_elf() -> PathBuf {
-    std::env::var_os("HULL_STALL_ELF").map(PathBuf::from).unwrap_or_else(|| {
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../atmega328p/target/stall/avr-none/release/hull.elf")
-    })
+    std::env::var_os("HULL_STALL_ELF")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../atmega328p/target/stall/avr-none/release/hull.elf")
+        })
 }
 
 /// Signed duties and output levels, read from the OCR registers, the COM bits and the pins.
@@ -62,11 +67,17 @@ impl Hull {
     /// Loads `elf`, puts the default battery on ADC0 and runs until the firmware's clock runs.
     pub fn new(elf: &Path, scl_hz: u32) -> Hull {
         let info = Elf::read(elf).unwrap_or_else(|e| panic!("cannot read {}: {e}", elf.display()));
-        let passes_addr = info.data_addr("LOOP_PASSES").expect("firmware exports LOOP_PASSES");
+        let passes_addr = info
+            .data_addr("LOOP_PASSES")
+            .expect("firmware exports LOOP_PASSES");
         let bss_end = info.data_addr("__bss_end").unwrap_or(0x100);
         let mut avr = Avr::new(elf, F_CPU);
         avr.scl_hz = scl_hz;
-        let mut h = Hull { avr, passes_addr, bss_end };
+        let mut h = Hull {
+            avr,
+            passes_addr,
+            bss_end,
+        };
         h.set_battery_raw(DEFAULT_BATTERY_RAW);
         h
     }

@@ -65,7 +65,11 @@ pub struct Late {
 
 impl std::fmt::Display for Late {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "line {}: script time {} ms, done at {:.2} ms", self.line, self.t, self.done_ms)
+        write!(
+            f,
+            "line {}: script time {} ms, done at {:.2} ms",
+            self.line, self.t, self.done_ms
+        )
     }
 }
 
@@ -90,7 +94,14 @@ fn io_err(e: I2cError) -> io::Error {
 impl<'a> Runner<'a> {
     /// A runner at t = 0 (the firmware not yet booted).
     pub fn new(hull: &'a mut Hull) -> Runner<'a> {
-        Runner { hull, t: 0, settled_for: None, pec: host::PecMode::default(), late: Vec::new(), line: 0 }
+        Runner {
+            hull,
+            t: 0,
+            settled_for: None,
+            pec: host::PecMode::default(),
+            late: Vec::new(),
+            line: 0,
+        }
     }
 
     /// Runs to millisecond `t` and until the main loop completed a pass in it, and leaves the
@@ -125,7 +136,11 @@ impl<'a> Runner<'a> {
     /// began on the firmware's clock (then the firmware saw it at `t`, as the host does).
     fn check_fits(&mut self) {
         if self.hull.avr.cycles() > self.hull.ms_cycle(self.t + 1) {
-            self.late.push(Late { line: self.line, t: self.t, done_ms: self.fw_ms() });
+            self.late.push(Late {
+                line: self.line,
+                t: self.t,
+                done_ms: self.fw_ms(),
+            });
         }
     }
 
@@ -136,7 +151,10 @@ impl<'a> Runner<'a> {
         // `run` plays them)
         self.hull.avr.release_clock();
         r?;
-        if matches!(cmd, Cmd::RunMs(_) | Cmd::Write(_) | Cmd::Read(_) | Cmd::WriteRead(..) | Cmd::Outputs) {
+        if matches!(
+            cmd,
+            Cmd::RunMs(_) | Cmd::Write(_) | Cmd::Read(_) | Cmd::WriteRead(..) | Cmd::Outputs
+        ) {
             self.check_fits();
         }
         Ok(())

@@ -37,12 +37,15 @@ fn run_ms(h: &mut Hull, ms: u64) {
 }
 
 fn w(h: &mut Hull, bytes: &[u8]) {
-    h.write(bytes).unwrap_or_else(|e| panic!("write {bytes:02x?}: {e:?}"));
+    h.write(bytes)
+        .unwrap_or_else(|e| panic!("write {bytes:02x?}: {e:?}"));
     h.settle(2).unwrap();
 }
 
 fn wr(h: &mut Hull, bytes: &[u8], n: usize) -> Vec<u8> {
-    let r = h.write_read(bytes, n).unwrap_or_else(|e| panic!("wr {bytes:02x?}: {e:?}"));
+    let r = h
+        .write_read(bytes, n)
+        .unwrap_or_else(|e| panic!("wr {bytes:02x?}: {e:?}"));
     h.settle(2).unwrap();
     r
 }
@@ -57,9 +60,16 @@ fn spec_python_example() {
         w(&mut h, &[0x32, 128]); // fire
         w(&mut h, &[0xE0]); // bus.write_byte(ADDR, 0xE0)
         let data = wr(&mut h, &[0x00], 5); // read_i2c_block_data(ADDR, 0, 5)
-        assert_eq!(data, [0xB1, 0x04, 0, 1, 0], "{scl}: 12.01 V, relay closed, ok");
+        assert_eq!(
+            data,
+            [0xB1, 0x04, 0, 1, 0],
+            "{scl}: 12.01 V, relay closed, ok"
+        );
         let o = h.outputs();
-        assert!(o.level[2] && o.level[3] && o.level[5], "{scl}: cannon, front, relay on: {o:?}");
+        assert!(
+            o.level[2] && o.level[3] && o.level[5],
+            "{scl}: cannon, front, relay on: {o:?}"
+        );
         run_ms(&mut h, 250);
         let o = h.outputs();
         assert_eq!(o.duty[0..2], [127, 127], "{scl}: 50 % after the ramp");
@@ -81,7 +91,11 @@ fn spec_arduino_example() {
         }
         assert_eq!(h.outputs().duty, [127, 127, 0, 0], "{scl}");
         let st = wr(&mut h, &[0xF0], 1)[0];
-        assert_eq!(st & (STATUS_ERROR | STATUS_ESTOP), 0, "{scl}: no error: {st:#04x}");
+        assert_eq!(
+            st & (STATUS_ERROR | STATUS_ESTOP),
+            0,
+            "{scl}: no error: {st:#04x}"
+        );
     }
 }
 
@@ -96,7 +110,10 @@ fn estop_zeroes_every_duty_within_1_ms() {
         }
         run_ms(&mut h, 500);
         let before = h.outputs();
-        assert!(before.duty.iter().all(|&d| d != 0), "{scl}: all motors run: {before:?}");
+        assert!(
+            before.duty.iter().all(|&d| d != 0),
+            "{scl}: all motors run: {before:?}"
+        );
         w(&mut h, &[0x30, 1]);
         h.avr.take_pwm_changes();
         h.avr.take_stretches();
@@ -115,10 +132,18 @@ fn estop_zeroes_every_duty_within_1_ms() {
         let pwm = h.avr.take_pwm_changes();
         for (t, c) in [(b'0', 0), (b'0', 1), (b'2', 0), (b'2', 1)] {
             let last = pwm.iter().rev().find(|p| p.1 == t && p.2 == c);
-            assert!(matches!(last, Some(p) if p.3 == 0 && p.0 - stop <= MS), "{scl}: OC{}{} {last:?}", t as char, c);
+            assert!(
+                matches!(last, Some(p) if p.3 == 0 && p.0 - stop <= MS),
+                "{scl}: OC{}{} {last:?}",
+                t as char,
+                c
+            );
         }
         let o = h.outputs();
-        assert!(!o.level[0] && !o.level[5], "{scl}: laser off, relay open: {o:?}");
+        assert!(
+            !o.level[0] && !o.level[5],
+            "{scl}: laser off, relay open: {o:?}"
+        );
         let st = wr(&mut h, &[0xF0], 1)[0];
         assert_eq!(st & STATUS_ESTOP, STATUS_ESTOP, "{scl}");
         // latched: commands ignored until resume, and nothing restarts by itself
@@ -127,11 +152,19 @@ fn estop_zeroes_every_duty_within_1_ms() {
         assert_eq!(h.outputs().duty, [0; 4], "{scl}: ignored while latched");
         w(&mut h, &[0xFF, 0x01]);
         run_ms(&mut h, 100);
-        assert_eq!(h.outputs().duty, [0; 4], "{scl}: nothing restarts after resume");
+        assert_eq!(
+            h.outputs().duty,
+            [0; 4],
+            "{scl}: nothing restarts after resume"
+        );
         w(&mut h, &[0x20, 200]);
         run_ms(&mut h, 500);
         // 100 % at 12.01 V: 100 x 1200/1201 x 255/100 = 254.8 -> 254 (PROTOCOL.md §2)
-        assert_eq!(h.outputs().duty[0..2], [254, 254], "{scl}: a new command is obeyed");
+        assert_eq!(
+            h.outputs().duty[0..2],
+            [254, 254],
+            "{scl}: a new command is obeyed"
+        );
     }
 }
 
@@ -148,12 +181,20 @@ fn voltage_fault_from_the_adc() {
         let b = wr(&mut h, &[0xE0], 5);
         assert_eq!(b, [0x1E, 0x02, 0, 0, 2], "{scl}: 542 cV, relay open, fault");
         let st = wr(&mut h, &[0xF0], 1)[0];
-        assert_eq!(st & (STATUS_ESTOP | STATUS_ERROR | STATUS_RELAY), STATUS_ESTOP | STATUS_ERROR, "{scl}: {st:#04x}");
+        assert_eq!(
+            st & (STATUS_ESTOP | STATUS_ERROR | STATUS_RELAY),
+            STATUS_ESTOP | STATUS_ERROR,
+            "{scl}: {st:#04x}"
+        );
         assert!(!h.outputs().level[5], "{scl}: relay pin low");
         w(&mut h, &[0xFF, 0x01]);
         w(&mut h, &[0x20, 200]);
         run_ms(&mut h, 200);
-        assert_eq!(h.outputs().duty, [0; 4], "{scl}: resume refused during the fault");
+        assert_eq!(
+            h.outputs().duty,
+            [0; 4],
+            "{scl}: resume refused during the fault"
+        );
         let all = wr(&mut h, &[0xEF], 16);
         assert_eq!(all[14], 5, "{scl}: last error = voltage fault");
     }
@@ -192,7 +233,10 @@ fn watchdog_resets_a_stalled_main_loop() {
             w(&mut h, &cmd);
         }
         run_ms(&mut h, 300);
-        assert!(h.outputs().duty[0] > 0 && h.outputs().level[0], "{scl}: running before the stall");
+        assert!(
+            h.outputs().duty[0] > 0 && h.outputs().level[0],
+            "{scl}: running before the stall"
+        );
         h.write(&[0xFE, 0x57]).unwrap();
         let t0 = h.avr.cycles();
         while h.avr.resets() == 0 && h.avr.cycles() < t0 + 1500 * MS {
@@ -200,14 +244,21 @@ fn watchdog_resets_a_stalled_main_loop() {
         }
         assert_eq!(h.avr.resets(), 1, "{scl}: one watchdog reset");
         let after = h.avr.cycles() - t0;
-        assert!(after <= 1100 * MS, "{scl}: reset {} ms after the stall", after / MS);
+        assert!(
+            after <= 1100 * MS,
+            "{scl}: reset {} ms after the stall",
+            after / MS
+        );
         h.boot().unwrap();
         h.settle(2).unwrap();
         assert_eq!(h.outputs().duty, [0; 4], "{scl}");
         run_ms(&mut h, 5);
         let o = h.outputs();
         assert_eq!(o.duty, [0; 4], "{scl}: safe after the reset");
-        assert!(!o.level[0] && !o.level[2] && !o.level[3], "{scl}: laser, cannon, lights off");
+        assert!(
+            !o.level[0] && !o.level[2] && !o.level[3],
+            "{scl}: laser, cannon, lights off"
+        );
         let all = wr(&mut h, &[0xEF], 16);
         assert_eq!(all[14], 7, "{scl}: reset cause reported: {all:02x?}");
         assert_eq!(all[15], 0, "{scl}: sequence restarted");
@@ -236,14 +287,19 @@ fn crc8(bytes: &[u8]) -> u8 {
     for &b in bytes {
         c ^= b;
         for _ in 0..8 {
-            c = if c & 0x80 != 0 { (c << 1) ^ 0x07 } else { c << 1 };
+            c = if c & 0x80 != 0 {
+                (c << 1) ^ 0x07
+            } else {
+                c << 1
+            };
         }
     }
     c
 }
 
 const CODES: [u8; 18] = [
-    0x10, 0x11, 0x20, 0x21, 0x30, 0x31, 0x32, 0x40, 0x41, 0xE0, 0xE1, 0xE2, 0xE3, 0xEF, 0xF0, 0xFF, 0x00, 0x99,
+    0x10, 0x11, 0x20, 0x21, 0x30, 0x31, 0x32, 0x40, 0x41, 0xE0, 0xE1, 0xE2, 0xE3, 0xEF, 0xF0, 0xFF,
+    0x00, 0x99,
 ];
 
 /// Thousands of random transactions: none hangs the bus or the firmware, no SCL stretch
@@ -252,7 +308,10 @@ const CODES: [u8; 18] = [
 #[test]
 fn random_transactions_keep_the_estop_invariant() {
     let _g = lock();
-    let n: usize = std::env::var("HULL_RANDOM_N").ok().and_then(|s| s.parse().ok()).unwrap_or(1500);
+    let n: usize = std::env::var("HULL_RANDOM_N")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1500);
     for (seed, scl) in [(0x1234_5678u32, 100_000), (0x0BAD_F00D, 400_000)] {
         let mut rng = Rng(seed);
         let mut h = boot(scl);
@@ -293,7 +352,11 @@ fn random_transactions_keep_the_estop_invariant() {
             }
             h.settle(2).unwrap();
             // a 3-byte frame whose PEC happens to match counts as the 2-byte command
-            let eff_len = if len == 3 && crc8(&[0x10, code, data]) == all[2] { 2 } else { len };
+            let eff_len = if len == 3 && crc8(&[0x10, code, data]) == all[2] {
+                2
+            } else {
+                len
+            };
             if kind != 2 && len >= 1 {
                 match (code, eff_len, data) {
                     (0xFF, 2, 0) => {
@@ -302,12 +365,18 @@ fn random_transactions_keep_the_estop_invariant() {
                         estops += 1;
                     }
                     (0xFF, 2, 1) => latched = false,
-                    (0x10 | 0x11 | 0x20 | 0x21, 2, d) if !latched && d <= 200 => must_be_zero = false,
+                    (0x10 | 0x11 | 0x20 | 0x21, 2, d) if !latched && d <= 200 => {
+                        must_be_zero = false
+                    }
                     _ => {}
                 }
             }
             if must_be_zero {
-                assert_eq!(h.outputs().duty, [0; 4], "{scl} #{i}: E-stop invariant after {frame:02x?}");
+                assert_eq!(
+                    h.outputs().duty,
+                    [0; 4],
+                    "{scl} #{i}: E-stop invariant after {frame:02x?}"
+                );
             }
             if rng.below(8) == 0 {
                 h.avr.run_cycles(rng.below(30) as u64 * MS).unwrap();
@@ -316,7 +385,13 @@ fn random_transactions_keep_the_estop_invariant() {
         assert!(estops > 10, "{scl}: the sequence exercised the E-stop");
         let st = wr(&mut h, &[0xF0], 1);
         assert_eq!(st.len(), 1, "{scl}: still answering");
-        let worst = h.avr.take_stretches().iter().map(|s| s.cycles()).max().unwrap_or(0);
+        let worst = h
+            .avr
+            .take_stretches()
+            .iter()
+            .map(|s| s.cycles())
+            .max()
+            .unwrap_or(0);
         assert!(worst < 35 * MS, "{scl}: worst stretch {worst} cycles");
     }
 }
@@ -351,21 +426,35 @@ fn clock_hold_stops_timer1_without_losing_counts() {
         h.write(&[0x40, lights as u8]).unwrap();
         h.settle(2).unwrap();
         h.avr.run_cycles(rng.below(20_000) as u64).unwrap();
-        assert_eq!(h.avr.read_tcnt1(), before, "#{i}: TCNT1 stands still while held");
+        assert_eq!(
+            h.avr.read_tcnt1(),
+            before,
+            "#{i}: TCNT1 stands still while held"
+        );
         assert_eq!(h.clock_cycles(), fw, "#{i}");
-        assert_eq!(h.outputs().level[3], lights, "#{i}: the frame was handled during the hold");
+        assert_eq!(
+            h.outputs().level[3],
+            lights,
+            "#{i}: the frame was handled during the hold"
+        );
         h.avr.release_clock();
         held_total += h.avr.cycles() - c0;
         assert_eq!(h.avr.held(), held_total, "#{i}");
         assert_eq!(h.avr.read_tcnt1(), before, "#{i}: resumes where it stood");
         h.avr.run_cycles(1 + rng.below(4) as u64).unwrap();
-        assert_eq!(h.avr.read_tcnt1(), count(&h), "#{i}: and counts on in phase");
+        assert_eq!(
+            h.avr.read_tcnt1(),
+            count(&h),
+            "#{i}: and counts on in phase"
+        );
     }
     // past a Timer1 wrap: the overflow came back on schedule, shifted by the holds
     let held = h.avr.held();
     assert!(held > 300 * 10_000, "held {held} cycles");
     for _ in 0..50 {
-        h.avr.run_cycles(100 * MS + rng.below(20_000) as u64).unwrap();
+        h.avr
+            .run_cycles(100 * MS + rng.below(20_000) as u64)
+            .unwrap();
         assert_eq!(h.avr.read_tcnt1(), count(&h));
     }
     assert!(h.clock_cycles() > 65536 * 1024, "ran past a wrap");
@@ -378,7 +467,10 @@ fn clock_hold_stops_timer1_without_losing_counts() {
     let ms = h.clock_cycles() / 1024 * 8 / 125;
     let c = h.read(27).unwrap();
     let uptime = u32::from_le_bytes([c[1], c[2], c[3], c[4]]) as u64;
-    assert!(uptime == ms || uptime + 1 == ms, "uptime {uptime} ms, clock {ms} ms");
+    assert!(
+        uptime == ms || uptime + 1 == ms,
+        "uptime {uptime} ms, clock {ms} ms"
+    );
 }
 
 /// Every shipped script that uses only emulatable lines prints the same bytes here as on the
@@ -390,7 +482,12 @@ fn shipped_scripts_match_the_host_model() {
     let _g = lock();
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts");
     let mut files: Vec<_> = std::fs::read_dir(&dir)
-        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "hull")).collect())
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "hull"))
+                .collect()
+        })
         .unwrap_or_default();
     files.sort();
     let mut compared = 0;
@@ -410,7 +507,12 @@ fn shipped_scripts_match_the_host_model() {
         runner.run(&cmds, &mut emu_out).unwrap();
         compared += 1;
         if !runner.late.is_empty() {
-            let lines: Vec<String> = runner.late.iter().take(5).map(|l| format!("  {l}")).collect();
+            let lines: Vec<String> = runner
+                .late
+                .iter()
+                .take(5)
+                .map(|l| format!("  {l}"))
+                .collect();
             failures.push(format!(
                 "{}: {} line(s) did not fit in their millisecond on a 400 kHz bus (the clock hold failed):\n{}",
                 f.display(),
@@ -419,7 +521,10 @@ fn shipped_scripts_match_the_host_model() {
             ));
         }
         if host_out != emu_out {
-            let (h, e) = (String::from_utf8_lossy(&host_out), String::from_utf8_lossy(&emu_out));
+            let (h, e) = (
+                String::from_utf8_lossy(&host_out),
+                String::from_utf8_lossy(&emu_out),
+            );
             let diff: Vec<String> = h
                 .lines()
                 .zip(e.lines())
@@ -431,6 +536,11 @@ fn shipped_scripts_match_the_host_model() {
             failures.push(format!("{}:\n{}", f.display(), diff.join("\n")));
         }
     }
-    assert!(failures.is_empty(), "{} of {compared} scripts differ:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {compared} scripts differ:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
     let _ = STATUS_CANNON_READY;
 }

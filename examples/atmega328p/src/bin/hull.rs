@@ -109,7 +109,10 @@ const STALL_FRAME: [u8; 2] = [0xFE, 0x57];
 
 /// Responses equal but for the generation.
 fn same_content(a: &Responses, b: &Responses) -> bool {
-    Responses { generation: b.generation, ..*a } == *b
+    Responses {
+        generation: b.generation,
+        ..*a
+    } == *b
 }
 
 #[avr_device::entry]
@@ -170,7 +173,13 @@ fn main() -> ! {
             ctl.tick(now, &mut board);
             last_tick = now;
         }
-        let open = TARGET.with(|bus| if bus.speculative { None } else { bus.target.open_transaction() });
+        let open = TARGET.with(|bus| {
+            if bus.speculative {
+                None
+            } else {
+                bus.target.open_transaction()
+            }
+        });
         if ctl.watch_bus(now, open) {
             TARGET.with(|bus| {
                 bus.target.abandon();

@@ -42,7 +42,10 @@ fn main() {
             std::process::exit(1);
         }
         for l in &runner.late {
-            eprintln!("{}: late (did not fit in its millisecond although the clock was held): {l}", f.display());
+            eprintln!(
+                "{}: late (did not fit in its millisecond although the clock was held): {l}",
+                f.display()
+            );
         }
         out.flush().unwrap();
     }

@@ -108,7 +108,11 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
         let c = codes[(rng(&mut seed) % codes.len() as u32) as usize];
         let d = (rng(&mut seed) % 201) as u8;
         let d = if matches!(c, 0x30 | 0x40) { d % 2 } else { d };
-        let (bytes, n) = if c >= 0xE0 { (vec![c], 1 + (rng(&mut seed) % 16) as usize) } else { (vec![c, d], 0) };
+        let (bytes, n) = if c >= 0xE0 {
+            (vec![c], 1 + (rng(&mut seed) % 16) as usize)
+        } else {
+            (vec![c, d], 0)
+        };
         run(&mut h, &bytes, n);
         let gap = rng(&mut seed) as u64 % (3 * MS);
         h.avr.run_cycles(gap).unwrap();
@@ -145,7 +149,10 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
 }
 
 fn main() {
-    let elf: PathBuf = std::env::args().nth(1).map(PathBuf::from).unwrap_or_else(default_elf);
+    let elf: PathBuf = std::env::args()
+        .nth(1)
+        .map(PathBuf::from)
+        .unwrap_or_else(default_elf);
     let info = Elf::read(&elf).unwrap_or_else(|e| panic!("{}: {e}", elf.display()));
     let text = info.section_size(".text");
     let data = info.section_size(".data");
@@ -153,9 +160,16 @@ fn main() {
     let noinit = info.section_size(".noinit");
     let flash = text + data;
     let ram = data + bss + noinit;
-    let fmt_syms: Vec<&String> = info.symbols.keys().filter(|n| n.contains("core3fmt") || n.contains("fmt9Formatter")).collect();
+    let fmt_syms: Vec<&String> = info
+        .symbols
+        .keys()
+        .filter(|n| n.contains("core3fmt") || n.contains("fmt9Formatter"))
+        .collect();
 
-    let speeds: Vec<Speed> = [100_000, 400_000].iter().map(|&s| measure(&elf, s)).collect();
+    let speeds: Vec<Speed> = [100_000, 400_000]
+        .iter()
+        .map(|&s| measure(&elf, s))
+        .collect();
     // stack high-water over a separate run (boot, traffic, a second)
     let stack = {
         let mut h = Hull::new(&elf, 400_000);
@@ -175,20 +189,42 @@ fn main() {
         if !ok {
             fails.push(what);
         }
-        if ok { "ok" } else { "**over**" }
+        if ok {
+            "ok"
+        } else {
+            "**over**"
+        }
     };
-    println!("## ATmega328P budgets (simavr, 16 MHz, {})\n", elf.display());
+    println!(
+        "## ATmega328P budgets (simavr, 16 MHz, {})\n",
+        elf.display()
+    );
     println!("| measure | budget | 100 kHz | 400 kHz | |");
     println!("|---|---|---|---|---|");
-    let f_ok = check(flash <= FLASH_BUDGET, format!("flash {flash} B > {FLASH_BUDGET} B (+{})", flash as i64 - FLASH_BUDGET as i64));
+    let f_ok = check(
+        flash <= FLASH_BUDGET,
+        format!(
+            "flash {flash} B > {FLASH_BUDGET} B (+{})",
+            flash as i64 - FLASH_BUDGET as i64
+        ),
+    );
     println!("| flash (.text {text} + .data {data}) | ≤ {FLASH_BUDGET} B | {flash} B | {flash} B | {f_ok} |");
-    let r_ok = check(ram <= RAM_BUDGET, format!("static RAM {ram} B > {RAM_BUDGET} B (+{})", ram as i64 - RAM_BUDGET as i64));
+    let r_ok = check(
+        ram <= RAM_BUDGET,
+        format!(
+            "static RAM {ram} B > {RAM_BUDGET} B (+{})",
+            ram as i64 - RAM_BUDGET as i64
+        ),
+    );
     println!("| static RAM (.data {data} + .bss {bss}) | ≤ {RAM_BUDGET} B | {ram} B | {ram} B | {r_ok} |");
     println!("| stack high-water (not budgeted) | | {stack} B | {stack} B | |");
     let (a, b) = (&speeds[0], &speeds[1]);
     let i_ok = check(
         a.isr_avg_worst <= ISR_BUDGET && b.isr_avg_worst <= ISR_BUDGET,
-        format!("TWI ISR average per transaction {:.1} / {:.1} cycles > {ISR_BUDGET}", a.isr_avg_worst, b.isr_avg_worst),
+        format!(
+            "TWI ISR average per transaction {:.1} / {:.1} cycles > {ISR_BUDGET}",
+            a.isr_avg_worst, b.isr_avg_worst
+        ),
     );
     println!(
         "| TWI ISR cycles per interrupt, averaged over a transaction (worst transaction) | ≤ {ISR_BUDGET} | {:.1} | {:.1} | {i_ok} |",
@@ -208,11 +244,28 @@ fn main() {
     );
     let e_ok = check(
         a.estop_us <= ESTOP_BUDGET_US && b.estop_us <= ESTOP_BUDGET_US,
-        format!("FF 00 -> duty 0 {:.0} / {:.0} us > 1 ms", a.estop_us, b.estop_us),
+        format!(
+            "FF 00 -> duty 0 {:.0} / {:.0} us > 1 ms",
+            a.estop_us, b.estop_us
+        ),
     );
-    println!("| `FF 00` STOP → every duty 0 | ≤ 1 ms | {:.0} µs | {:.0} µs | {e_ok} |", a.estop_us, b.estop_us);
-    println!("| transactions measured | | {} | {} | |", a.transactions, b.transactions);
-    println!("| core::fmt symbols linked | none | {} | | {} |", fmt_syms.len(), if fmt_syms.is_empty() { "ok" } else { "**linked**" });
+    println!(
+        "| `FF 00` STOP → every duty 0 | ≤ 1 ms | {:.0} µs | {:.0} µs | {e_ok} |",
+        a.estop_us, b.estop_us
+    );
+    println!(
+        "| transactions measured | | {} | {} | |",
+        a.transactions, b.transactions
+    );
+    println!(
+        "| core::fmt symbols linked | none | {} | | {} |",
+        fmt_syms.len(),
+        if fmt_syms.is_empty() {
+            "ok"
+        } else {
+            "**linked**"
+        }
+    );
     if !fmt_syms.is_empty() {
         fails.push(format!("core::fmt linked: {} symbols", fmt_syms.len()));
     }
