@@ -18,7 +18,7 @@
 
 use crate::wire::pec::{read_address, write_address};
 use crate::wire::response::{next_sequence, AllSensors};
-use crate::wire::{self, Command, Pec, Query, Status, MAX_FRAME};
+use crate::wire::{self, Pec, Query, Status, MAX_FRAME};
 
 /// Direction of a transaction, from the address byte's R/W bit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -348,6 +348,39 @@ impl Target {
         self.read_pos = self.read_pos.saturating_add(1);
     }
 
+    /// [`Target::advance_read`] then [`Target::peek_read`], for a board that passes `sent`, the
+    /// byte it is sending (the last [`Target::peek_read`] value), so the PEC needs no second
+    /// lookup. Everything is inlined: an AVR interrupt body that calls no function saves only
+    /// the registers it uses.
+    #[inline(always)]
+    pub fn advance_read_sent(&mut self, sent: u8) -> u8 {
+        // `pec` is what `read_pec_value` gives, before and after the advance: one update for the
+        // address byte, one for `sent` (flash).
+        let mut pec = if self.read_pec_fresh {
+            self.read_pec.update(read_address(self.address))
+        } else {
+            self.read_pec
+        };
+        let len = self.read_len;
+        if self.phase == Phase::Reading {
+            let i = self.read_pos;
+            if i < len {
+                pec = pec.update(sent);
+            }
+            self.read_pec = pec;
+            self.read_pec_fresh = false;
+            self.read_pos = i.saturating_add(1);
+        }
+        let i = self.read_pos;
+        if i < len {
+            self.response_byte_inline(self.read_query, i as usize)
+        } else if i == len {
+            pec.value()
+        } else {
+            0
+        }
+    }
+
     /// Bytes of the current read still to come before the 0x00 padding: the rest of the
     /// response and its PEC byte; 0 outside a read. A board with a transmit FIFO fills this many.
     pub fn read_remaining(&self) -> usize {
@@ -409,6 +442,11 @@ impl Target {
     }
 
     fn response_byte(&self, q: Query, i: usize) -> u8 {
+        self.response_byte_inline(q, i)
+    }
+
+    #[inline(always)]
+    fn response_byte_inline(&self, q: Query, i: usize) -> u8 {
         let r = &self.responses;
         let pick = |s: &[u8]| s.get(i).copied().unwrap_or(0);
         match q {
@@ -443,30 +481,31 @@ impl Target {
     }
 
     fn close_write(&mut self) {
-        let frame = self.rx;
+        let len = self.rx.len;
         self.rx.len = 0;
-        // Only a query code can decode to `Select` (`wire::decode`): skip the full decode for
-        // every other frame, which keeps the board's interrupt short.
-        let query_code = matches!(frame.kept().first(), Some(&c) if Query::from_code(c).is_some());
-        if query_code {
-            if let Ok(wire::Frame {
-                command: Command::Select(q),
-                ..
-            }) = frame.decode(self.address)
-            {
+        // What `wire::decode` would make of the frame, without decoding it (which keeps the
+        // board's interrupt short): only a query code decodes to `Select`; `[q]` and `[q, x]`
+        // always do, `[q, x, pec]` when its PEC is right, which is when the PEC of the whole
+        // write (address byte included) is 0; longer frames never do.
+        if len == 0 {
+            return;
+        }
+        if let Some(q) = Query::from_code(self.rx.bytes[0]) {
+            if len <= 2 || (len == 3 && (cfg!(fuzzing) || self.write_pec.value() == 0)) {
                 self.selected = q;
             }
-        }
-        if frame.is_empty() {
-            return;
         }
         if self.queue_len as usize >= QUEUE {
             self.notes.dropped = self.notes.dropped.saturating_add(1);
             return;
         }
         let tail = (self.queue_head as usize + self.queue_len as usize) % QUEUE;
+        let rx = &self.rx.bytes;
         if let Some(slot) = self.queue.get_mut(tail) {
-            *slot = frame;
+            // Byte by byte: on AVR a `memcpy` call costs more than the copy.
+            let [a, b, c, d, e] = *rx;
+            slot.bytes = [a, b, c, d, e];
+            slot.len = len;
             self.queue_len += 1;
         }
     }
@@ -549,6 +588,7 @@ impl Target {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::wire::Command;
 
     fn snapshot() -> Responses {
         Responses {
@@ -689,6 +729,57 @@ mod tests {
             n += 1;
         }
         assert_eq!(n, QUEUE);
+    }
+
+    #[test]
+    fn advance_read_sent_serves_what_read_byte_serves() {
+        for q in [0xE0u8, 0xE1, 0xE2, 0xE3, 0xEF, 0xF0, 0xF4] {
+            let mut a = Target::new(0x08, snapshot());
+            let mut b = Target::new(0x08, snapshot());
+            for t in [&mut a, &mut b] {
+                t.start(Direction::Write);
+                t.write(q);
+                t.start(Direction::Read);
+            }
+            let mut sent = a.peek_read();
+            for _ in 0..20 {
+                assert_eq!(sent, b.read_byte(), "query {q:02x}");
+                sent = a.advance_read_sent(sent);
+            }
+            a.stop();
+            b.stop();
+            assert_eq!(a, b);
+        }
+    }
+
+    #[test]
+    fn three_byte_query_frames_select_as_decode_does() {
+        for pec_ok in [true, false] {
+            let good = crate::wire::pec::of_write(0x08, &[0xE1, 0x33]);
+            let frame = [0xE1, 0x33, if pec_ok { good } else { good ^ 0x01 }];
+            let decoded = matches!(
+                wire::decode(0x08, &frame).map(|f| f.command),
+                Ok(Command::Select(Query::Position))
+            );
+            let mut t = Target::new(0x08, snapshot());
+            write(&mut t, &frame);
+            assert_eq!(t.selected() == Query::Position, decoded);
+            assert_eq!(decoded, pec_ok);
+        }
+    }
+
+    #[test]
+    fn short_query_frames_always_select() {
+        for c in 0..=255u8 {
+            if let Some(q) = Query::from_code(c) {
+                for f in [&[c][..], &[c, 0x5A]] {
+                    assert_eq!(
+                        wire::decode(0x08, f).map(|f| f.command),
+                        Ok(Command::Select(q))
+                    );
+                }
+            }
+        }
     }
 
     #[test]

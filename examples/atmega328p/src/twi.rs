@@ -9,17 +9,23 @@
 //!    byte, loads the byte to transmit — *prepared in advance* by the handler — into TWDR,
 //!    samples SDA (for the repeated-START guess below) and writes TWCR to release SCL. About
 //!    20 cycles from vector entry, whatever the state.
-//! 2. **Handler** (your `fn(Event)`, called through an `extern "avr-interrupt"` body that the
-//!    [`twi_slave_interrupt!`] macro generates): runs with SCL already released and
-//!    interrupts still off. It consumes the [`Event`] and calls [`set_tx`] with the byte the
-//!    next read request will transmit.
+//! 2. **Handler** (your `fn(Event)`): runs with SCL already released and interrupts still off.
+//!    It consumes the [`Event`] and calls [`set_tx`] with the byte the next read request will
+//!    transmit. The [`twi_slave_interrupt!`] macro compiles it into three bodies, and the front
+//!    end dispatches on the status:
+//!    - a byte received (0x80–0x98) and a byte sent (0xB8, and 0xA8 while [`read_ready`] is
+//!      set) each jump to an `extern "avr-interrupt"` body of their own. Their handler arms must
+//!      call no function: LLVM then saves only the registers they use (6 instead of 15);
+//!    - every other status: the front end saves the call-clobbered registers itself and calls
+//!      a plain `extern "C"` body with the status in r24 (no register saved twice).
 //!
 //! # The byte to transmit is always ready
 //!
 //! A slave transmitter must have the next byte in TWDR *before* it releases SCL. The front end
 //! always writes the last [`set_tx`] value, so the handler must keep it current: after an
 //! [`Event::StartRead`] or [`Event::Sent`], the next byte of the read; at any other time, the
-//! first byte of a read that might start now.
+//! first byte of a read that might start now. [`Event::Sent`] relies on it: [`tx`] is the byte
+//! being sent.
 //!
 //! # Repeated START versus STOP
 //!
@@ -31,7 +37,8 @@
 //!
 //! # Budget
 //!
-//! Always ACKs (TWEA = 1); no general call. Registers saved by the front end: r24, r25, SREG.
+//! Always ACKs (TWEA = 1); no general call. Registers saved by the front end before it releases
+//! SCL: r24, r25, SREG.
 
 use core::ptr::{read_volatile, write_volatile};
 
@@ -61,10 +68,10 @@ pub static mut TWI_TX: u8 = 0;
 pub static mut TWI_RX: u8 = 0;
 #[doc(hidden)]
 #[no_mangle]
-pub static mut TWI_ST: u8 = 0;
+pub static mut TWI_PINS: u8 = 0;
 #[doc(hidden)]
 #[no_mangle]
-pub static mut TWI_PINS: u8 = 0;
+pub static mut TWI_READY: u8 = 0;
 
 /// What the bus did, as the handler sees it (SCL is already released).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -78,9 +85,13 @@ pub enum Event {
         /// SDA was low when the event was seen: most likely a repeated START.
         repeated: bool,
     },
-    /// Own address + R (0xA8/0xB0): the byte from [`set_tx`] is being sent.
+    /// Own address + R (0xA8 while [`read_ready`] is clear, 0xB0): the byte from [`set_tx`] is
+    /// being sent.
     StartRead,
-    /// The previous byte was acknowledged (0xB8): the byte from [`set_tx`] is being sent.
+    /// The previous byte was acknowledged (0xB8), or own address + R (0xA8) while
+    /// [`read_ready`] was set: the byte from [`set_tx`] is being sent. The handler must clear
+    /// [`read_ready`] (a no-op for 0xB8) and call no function (the body for these two statuses
+    /// calls none, so it saves only the registers it uses).
     Sent,
     /// The master NACKed the last byte (0xC0/0xC8): the read is over.
     ReadDone,
@@ -107,6 +118,22 @@ pub fn reinit(address: u8) {
     init(address);
 }
 
+/// Tells the front end whether the handler has the next read ready: with `true`, own
+/// address + R (0xA8) arrives as [`Event::Sent`] (the read is under way already), else as
+/// [`Event::StartRead`].
+#[inline(always)]
+pub fn set_read_ready(ready: bool) {
+    // SAFETY: a byte store; the front end reads it with interrupts off.
+    unsafe { write_volatile(core::ptr::addr_of_mut!(TWI_READY), ready as u8) }
+}
+
+/// The last [`set_read_ready`] value.
+#[inline(always)]
+pub fn read_ready() -> bool {
+    // SAFETY: a byte load (single-byte accesses are atomic on AVR).
+    unsafe { read_volatile(core::ptr::addr_of!(TWI_READY)) != 0 }
+}
+
 /// The byte the next read request transmits.
 #[inline(always)]
 pub fn set_tx(b: u8) {
@@ -114,22 +141,43 @@ pub fn set_tx(b: u8) {
     unsafe { write_volatile(core::ptr::addr_of_mut!(TWI_TX), b) }
 }
 
-/// Decodes what the front end captured. Only meaningful inside the handler.
+/// The byte the front end received (TWDR when the interrupt began). Only meaningful inside
+/// the handler.
 #[inline(always)]
-pub fn event() -> Event {
-    // SAFETY: byte loads of statics written by the front end of this same interrupt.
-    let (st, rx, pins) = unsafe {
-        (
-            read_volatile(core::ptr::addr_of!(TWI_ST)),
-            read_volatile(core::ptr::addr_of!(TWI_RX)),
-            read_volatile(core::ptr::addr_of!(TWI_PINS)),
-        )
-    };
+pub fn rx() -> u8 {
+    // SAFETY: a byte load of a static written by the front end of this same interrupt.
+    unsafe { read_volatile(core::ptr::addr_of!(TWI_RX)) }
+}
+
+/// The byte the front end loaded into TWDR in this interrupt: the last [`set_tx`] value.
+#[inline(always)]
+pub fn tx() -> u8 {
+    // SAFETY: a byte load; the front end reads it with interrupts off.
+    unsafe { read_volatile(core::ptr::addr_of!(TWI_TX)) }
+}
+
+/// [`event`] for the front end's general path, which never sees 0x80–0x98 or 0xB8 (they go
+/// to their own bodies): those read as [`Event::Other`], so the handler's `Received` and
+/// `Sent` arms are not compiled into the general body a second time.
+#[doc(hidden)]
+#[inline(always)]
+pub fn event_general(status: u8) -> Event {
+    match event(status) {
+        Event::Received(_) | Event::Sent => Event::Other(0),
+        e => e,
+    }
+}
+
+/// Decodes what the front end captured, given the (masked) TWI status it passes to the body.
+/// Only meaningful inside the handler.
+#[inline(always)]
+pub fn event(st: u8) -> Event {
     match st {
         0x60 | 0x68 | 0x70 | 0x78 => Event::StartWrite,
-        0x80 | 0x88 | 0x90 | 0x98 => Event::Received(rx),
+        0x80 | 0x88 | 0x90 | 0x98 => Event::Received(rx()),
         0xA0 => Event::Stop {
-            repeated: pins & SDA_MASK == 0,
+            // SAFETY: a byte load of a static written by the front end of this interrupt.
+            repeated: unsafe { read_volatile(core::ptr::addr_of!(TWI_PINS)) } & SDA_MASK == 0,
         },
         0xA8 | 0xB0 => Event::StartRead,
         0xB8 => Event::Sent,
@@ -154,8 +202,9 @@ pub fn data() -> u8 {
 /// Defines the TWI interrupt: the asm front end, then `$handler(event)`.
 ///
 /// `$handler: fn(Event)` runs with interrupts disabled, after SCL was released. It must call
-/// [`set_tx`] as described in the module docs, and should call nothing that is not inlined
-/// (every call makes LLVM save all call-clobbered registers in the body's prologue).
+/// [`set_tx`] as described in the module docs, should be `#[inline(always)]`, and its
+/// [`Event::Received`] and [`Event::Sent`] arms must call nothing that is not inlined (a call
+/// makes LLVM save all call-clobbered registers in that body's prologue).
 #[macro_export]
 macro_rules! twi_slave_interrupt {
     ($handler:path) => {
@@ -180,22 +229,87 @@ macro_rules! twi_slave_interrupt {
                 "ldi r24, 0xD5",  // bus error: + TWSTO
                 "1:",
                 "sts 0xBC, r24",  // release SCL
-                "sts {st}, r25",
+                // The per-byte statuses have their own bodies, which call no function and so
+                // save only the registers they use.
+                "cpi r25, 0x80",
+                "brcs 4f",
+                "cpi r25, 0xA0",  // 0x80, 0x88, 0x90, 0x98: a byte received
+                "brcs 2f",
+                "cpi r25, 0xB8",
+                "breq 3f",
+                "cpi r25, 0xA8",  // own address + R, with the read ready: as 0xB8
+                "brne 4f",
+                "lds r24, {ready}",
+                "tst r24",
+                "brne 3f",
+                // Every other status: save the registers a C-ABI function may clobber (r24,
+                // r25 and SREG already are) and call the general body with the status in r24.
+                // This saves no register twice, unlike an `avr-interrupt` body.
+                "4:",
+                "push r0",
+                "push r1",
+                "clr r1",
+                "push r18",
+                "push r19",
+                "push r20",
+                "push r21",
+                "push r22",
+                "push r23",
+                "push r26",
+                "push r27",
+                "push r30",
+                "push r31",
+                "mov r24, r25",
+                "call {body}",
+                "pop r31",
+                "pop r30",
+                "pop r27",
+                "pop r26",
+                "pop r23",
+                "pop r22",
+                "pop r21",
+                "pop r20",
+                "pop r19",
+                "pop r18",
+                "pop r1",
+                "pop r0",
                 "pop r25",
                 "pop r24",
                 "out 0x3f, r24",
                 "pop r24",
-                "jmp {body}",
+                "reti",
+                "2:",
+                "pop r25",
+                "pop r24",
+                "out 0x3f, r24",
+                "pop r24",
+                "jmp {body_rx}",
+                "3:",
+                "pop r25",
+                "pop r24",
+                "out 0x3f, r24",
+                "pop r24",
+                "jmp {body_sent}",
                 rx = sym $crate::twi::TWI_RX,
                 tx = sym $crate::twi::TWI_TX,
                 pins = sym $crate::twi::TWI_PINS,
-                st = sym $crate::twi::TWI_ST,
                 body = sym __twi_slave_body,
+                body_rx = sym __twi_slave_body_rx,
+                body_sent = sym __twi_slave_body_sent,
+                ready = sym $crate::twi::TWI_READY,
             )
         }
 
-        unsafe extern "avr-interrupt" fn __twi_slave_body() {
-            $handler($crate::twi::event())
+        extern "C" fn __twi_slave_body(status: u8) {
+            $handler($crate::twi::event_general(status))
+        }
+
+        unsafe extern "avr-interrupt" fn __twi_slave_body_rx() {
+            $handler($crate::twi::Event::Received($crate::twi::rx()))
+        }
+
+        unsafe extern "avr-interrupt" fn __twi_slave_body_sent() {
+            $handler($crate::twi::Event::Sent)
         }
     };
 }

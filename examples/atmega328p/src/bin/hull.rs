@@ -31,28 +31,28 @@ static TARGET: IsrCell<Bus> = IsrCell::uninit();
 /// The controller, main loop only (a static so that `avr-size` counts it).
 static CONTROLLER: IsrCell<Controller> = IsrCell::uninit();
 
-/// The core's target plus the board's one bit of bus state.
+/// The core's target. The board's one bit of bus state, "speculative", is the TWI driver's
+/// [`twi::read_ready`] flag: the target is in a read that the bus has not started yet. The ISR
+/// opens one speculatively after every transaction, so that the first byte of the next read is
+/// ready before its address arrives (the TWI needs it before it releases SCL). Such a read is
+/// no open transaction for the I2C-timeout watch, and a snapshot may be installed.
 struct Bus {
     target: Target,
-    /// The target is in a read that the bus has not started yet: the ISR opens one
-    /// speculatively after every transaction, so that the first byte of the next read is
-    /// ready before its address arrives (the TWI needs it before it releases SCL). Such a read
-    /// is no open transaction for the I2C-timeout watch, and a snapshot may be installed.
-    speculative: bool,
 }
 
 impl Bus {
-    /// Opens the speculative read and prepares its first byte.
-    #[inline(always)]
+    /// Opens the speculative read and prepares its first byte. One copy, called (flash): the
+    /// interrupt body that uses it saves every register anyway.
+    #[inline(never)]
     fn speculate(&mut self) {
         self.target.start(Direction::Read);
-        self.speculative = true;
+        twi::set_read_ready(true);
         twi::set_tx(self.target.peek_read());
     }
 
     #[inline(always)]
     fn quiet(&self) -> bool {
-        self.speculative || self.target.is_idle()
+        twi::read_ready() || self.target.is_idle()
     }
 }
 
@@ -64,33 +64,34 @@ fn on_twi(ev: Event) {
     let t = &mut bus.target;
     match ev {
         Event::StartWrite => {
-            bus.speculative = false;
+            twi::set_read_ready(false);
             t.start(Direction::Write);
         }
         Event::Received(b) => t.write(b),
         Event::StartRead => {
-            if !bus.speculative {
+            if !twi::read_ready() {
                 t.start(Direction::Read);
             }
-            bus.speculative = false;
+            twi::set_read_ready(false);
             t.advance_read();
             twi::set_tx(t.peek_read());
         }
         Event::Sent => {
-            t.advance_read();
-            twi::set_tx(t.peek_read());
+            // 0xB8, or the address of the speculative read (its start is done already). `tx` is
+            // the byte being sent, the last `peek_read`: no second lookup, and no call.
+            twi::set_read_ready(false);
+            twi::set_tx(t.advance_read_sent(twi::tx()));
         }
-        Event::Stop { repeated: true } => {
-            // Repeated START: the target closes the write and opens the read, as one
-            // combined transaction (its PEC covers the write).
-            bus.speculate();
-        }
-        Event::Stop { repeated: false } | Event::ReadDone => {
-            t.stop();
-            bus.speculate();
-        }
-        Event::BusError => {
-            t.abandon();
+        // Repeated START: the target closes the write and opens the read, as one combined
+        // transaction (its PEC covers the write).
+        Event::Stop { repeated: true } => bus.speculate(),
+        Event::Stop { repeated: false } | Event::ReadDone | Event::BusError => {
+            if ev == Event::BusError {
+                t.abandon();
+            } else {
+                t.stop();
+            }
+            // One copy of the inlined speculative start (flash).
             bus.speculate();
         }
         Event::Other(_) => {}
@@ -135,7 +136,6 @@ fn main() -> ! {
     unsafe {
         TARGET.init(Bus {
             target: Target::new(CONFIG.address, last),
-            speculative: false,
         })
     };
     TARGET.with(|bus| {
@@ -174,7 +174,7 @@ fn main() -> ! {
             last_tick = now;
         }
         let open = TARGET.with(|bus| {
-            if bus.speculative {
+            if twi::read_ready() {
                 None
             } else {
                 bus.target.open_transaction()
@@ -198,7 +198,7 @@ fn main() -> ! {
                     return false;
                 }
                 bus.target.install(&r);
-                if bus.speculative {
+                if twi::read_ready() {
                     twi::set_tx(bus.target.peek_read());
                 }
                 true
