@@ -18,7 +18,7 @@
 
 use crate::wire::pec::{read_address, write_address};
 use crate::wire::response::{next_sequence, AllSensors};
-use crate::wire::{self, Pec, Query, Status, MAX_FRAME};
+use crate::wire::{self, Code, Pec, Query, Status, MAX_FRAME};
 
 /// Direction of a transaction, from the address byte's R/W bit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -220,6 +220,11 @@ pub struct Target {
     // interrupts off) when source and destination differ in address parity; a field before
     // `responses` shifts it by one byte.
     read_len: u8,
+    /// The last write closed was an Emergency Stop ([`Target::take_estop`]): 0 or 1.
+    //
+    // A `u8`, not a `bool`: rustc moves the field with the largest niche (a `bool`'s) to the
+    // front, which would shift `responses` by one byte (see `read_len`).
+    estop: u8,
 }
 
 impl Target {
@@ -245,6 +250,7 @@ impl Target {
             queue: [RawFrame::default(); QUEUE],
             queue_head: 0,
             queue_len: 0,
+            estop: 0,
         }
     }
 
@@ -508,6 +514,16 @@ impl Target {
             slot.len = len;
             self.queue_len += 1;
         }
+        // What `wire::decode` makes `Command::EmergencyStop` of: `[FF, 00]`, or `[FF, 00, pec]`
+        // when its PEC is right (the write's running PEC is 0, as for a query above). The
+        // controller obeys it even when PEC is required and whatever its state. Only a frame
+        // queued for the controller is flagged, so the board and the controller agree.
+        if rx[0] == u8::from(Code::EmergencyStop)
+            && rx[1] == 0
+            && (len == 2 || (len == 3 && (cfg!(fuzzing) || self.write_pec.value() == 0)))
+        {
+            self.estop = 1;
+        }
     }
 
     fn close_read(&mut self) {
@@ -528,6 +544,21 @@ impl Target {
     fn note_status_read(&mut self) {
         self.status_was_read = true;
         self.notes.status_read = Some(self.responses.error_epoch);
+    }
+
+    /// True once after a write closed (by STOP or repeated START) with a frame that
+    /// [`wire::decode`] makes [`wire::Command::EmergencyStop`]: `FF 00`, or `FF 00 pec` with
+    /// its PEC right (a wrong PEC, a longer frame or `FF 01` is not flagged). Clears the flag.
+    ///
+    /// For an interrupt-driven board, to cut the motors in the interrupt itself instead of
+    /// waiting for the main loop (PROTOCOL.md §3 gives the E-stop 1 ms). The frame is queued as
+    /// usual ([`Target::take_frame`]) and the controller latches the E-stop from it; a frame
+    /// dropped because the queue was full is not flagged. Until the controller has handled
+    /// the frame, the board should hold its motors at duty 0 against the controller's
+    /// earlier state (see the ATmega328P firmware).
+    #[inline]
+    pub fn take_estop(&mut self) -> bool {
+        core::mem::take(&mut self.estop) != 0
     }
 
     /// The next frame for the main loop, oldest first.
@@ -780,6 +811,60 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn emergency_stop_frames_are_flagged_as_decode_decides() {
+        let pec = |b: &[u8]| crate::wire::pec::of_write(0x08, b);
+        let good = pec(&[0xFF, 0x00]);
+        let frames: [&[u8]; 9] = [
+            &[0xFF, 0x00],
+            &[0xFF, 0x00, good],
+            &[0xFF, 0x00, good ^ 0x01],
+            &[0xFF, 0x01],
+            &[0xFF, 0x01, pec(&[0xFF, 0x01])],
+            &[0xFF],
+            &[0xFF, 0x00, good, 0x00],
+            &[0x20, 0x00],
+            &[0xF0],
+        ];
+        for f in frames {
+            let decoded = matches!(
+                wire::decode(0x08, f).map(|f| f.command),
+                Ok(Command::EmergencyStop)
+            );
+            let mut t = Target::new(0x08, snapshot());
+            write(&mut t, f);
+            assert_eq!(t.take_estop(), decoded, "{f:02x?}");
+            assert!(!t.take_estop(), "{f:02x?}: cleared by taking");
+            assert_eq!(
+                t.take_frame().map(|r| r.len()),
+                Some(f.len()),
+                "still queued"
+            );
+        }
+        assert_eq!(
+            frames.map(|f| matches!(
+                wire::decode(0x08, f).map(|f| f.command),
+                Ok(Command::EmergencyStop)
+            ))[..3],
+            [true, true, false]
+        );
+        // closed by a repeated START too
+        let mut t = Target::new(0x08, snapshot());
+        t.start(Direction::Write);
+        t.write(0xFF);
+        t.write(0x00);
+        assert!(!t.take_estop(), "not before the write closes");
+        t.start(Direction::Read);
+        assert!(t.take_estop());
+        // a dropped frame is not flagged
+        let mut t = Target::new(0x08, snapshot());
+        for _ in 0..QUEUE {
+            write(&mut t, &[0x30, 1]);
+        }
+        write(&mut t, &[0xFF, 0x00]);
+        assert!(!t.take_estop());
     }
 
     #[test]

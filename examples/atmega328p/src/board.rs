@@ -134,25 +134,67 @@ impl Default for Board {
     }
 }
 
+/// Set by [`estop_motors`]: [`Motors::drive`] gives every motor duty 0 until
+/// [`release_motors`].
+static mut MOTORS_HELD: u8 = 0;
+
+/// The E-stop fast path, for the TWI interrupt when the core's `Target::take_estop` says an
+/// Emergency Stop frame just closed: every motor to duty 0 at once, as [`Motors::drive`] does for
+/// duty 0 (PWM pins disconnected from their timers, so low; compare registers 0), and held there
+/// until the main loop has handed the frame to the controller ([`release_motors`]), so that a
+/// motor write from the controller's earlier state cannot restart one. Direction pins are left
+/// to the controller (they do nothing with the PWM pin low). Call with interrupts disabled.
+#[inline(always)]
+pub fn estop_motors() {
+    wr(TCCR0A, PWM_MODE);
+    wr(TCCR2A, PWM_MODE);
+    wr(OCR0A, 0);
+    wr(OCR0B, 0);
+    wr(OCR2A, 0);
+    wr(OCR2B, 0);
+    // SAFETY: a byte store; the main loop reads it with interrupts disabled.
+    unsafe { write_volatile(core::ptr::addr_of_mut!(MOTORS_HELD), 1) };
+}
+
+/// Ends the hold of [`estop_motors`]: call with interrupts disabled, once every frame queued so
+/// far has gone to the controller (which has latched the E-stop, so drives 0 itself).
+#[inline(always)]
+pub fn release_motors() {
+    // SAFETY: a byte store, with interrupts disabled.
+    unsafe { write_volatile(core::ptr::addr_of_mut!(MOTORS_HELD), 0) };
+}
+
 impl Motors for Board {
+    /// With interrupts disabled: the TWI interrupt's [`estop_motors`] writes the same registers.
     fn drive(&mut self, motor: Motor, duty: Duty) {
-        let (tccr, com, ocr, port, dir) = match motor {
-            Motor::Left => (TCCR0A, COM_A, OCR0A, PORTD, 1 << 7),
-            Motor::Right => (TCCR0A, COM_B, OCR0B, PORTD, 1 << 4),
-            Motor::Rotate => (TCCR2A, COM_A, OCR2A, PORTB, 1 << 4),
-            Motor::Elevate => (TCCR2A, COM_B, OCR2B, PORTD, 1 << 2),
-        };
-        let mag = duty.magnitude();
-        if mag == 0 {
-            set_bit(tccr, com, false);
-        }
-        if rd(ocr) != mag {
-            wr(ocr, mag);
-        }
-        set_bit(port, dir, duty.is_forward());
-        if mag != 0 {
-            set_bit(tccr, com, true);
-        }
+        avr_device::interrupt::free(|_| drive(motor, duty));
+    }
+}
+
+#[inline(always)]
+fn drive(motor: Motor, duty: Duty) {
+    // SAFETY: a byte load; interrupts are disabled.
+    let duty = if unsafe { read_volatile(core::ptr::addr_of!(MOTORS_HELD)) } != 0 {
+        Duty::ZERO
+    } else {
+        duty
+    };
+    let (tccr, com, ocr, port, dir) = match motor {
+        Motor::Left => (TCCR0A, COM_A, OCR0A, PORTD, 1 << 7),
+        Motor::Right => (TCCR0A, COM_B, OCR0B, PORTD, 1 << 4),
+        Motor::Rotate => (TCCR2A, COM_A, OCR2A, PORTB, 1 << 4),
+        Motor::Elevate => (TCCR2A, COM_B, OCR2B, PORTD, 1 << 2),
+    };
+    let mag = duty.magnitude();
+    if mag == 0 {
+        set_bit(tccr, com, false);
+    }
+    if rd(ocr) != mag {
+        wr(ocr, mag);
+    }
+    set_bit(port, dir, duty.is_forward());
+    if mag != 0 {
+        set_bit(tccr, com, true);
     }
 }
 

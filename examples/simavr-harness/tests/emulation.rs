@@ -168,6 +168,104 @@ fn estop_zeroes_every_duty_within_1_ms() {
     }
 }
 
+/// Phases of the `FF 00` sweep below, and the step between them (cycles): 48 x 700 cycles,
+/// 2.1 ms, from 1.6 ms before the start of the longest main-loop pass (the motor tick, every
+/// 20 ms) to 0.5 ms into it.
+const ESTOP_PHASES: u64 = 48;
+const ESTOP_STEP: u64 = 700;
+const ESTOP_FROM: u64 = 1600 * MS / 1000;
+/// A main-loop pass longer than this is the motor tick's.
+const LONG_PASS: u64 = 10_000;
+
+/// Runs until a main-loop pass longer than [`LONG_PASS`] cycles ends; returns the cycle it began.
+fn long_pass_start(h: &mut Hull) -> u64 {
+    let end = h.avr.cycles() + 100 * MS;
+    let mut last = h.passes();
+    let mut began = h.avr.cycles();
+    while h.avr.cycles() < end {
+        h.avr.run_cycles(8).unwrap();
+        let p = h.passes();
+        if p != last {
+            let now = h.avr.cycles();
+            if now - began > LONG_PASS {
+                return began;
+            }
+            began = now;
+            last = p;
+        }
+    }
+    panic!("no main-loop pass longer than {LONG_PASS} cycles in 100 ms");
+}
+
+/// The worst case of the E-stop deadline, not one sample: with every motor running, `FF 00`'s
+/// STOP lands at [`ESTOP_PHASES`] phases around the start of the longest main-loop pass; from
+/// each STOP every duty must be 0 within 1 ms and stay 0 (no later motor write brings one back).
+#[test]
+fn estop_worst_case_over_main_loop_phases_within_1_ms() {
+    let _g = lock();
+    let mut over = Vec::new();
+    for scl in SPEEDS {
+        let mut h = boot(scl);
+        let mut worst = (0, 0);
+        let mut write_len = 0;
+        for k in 0..ESTOP_PHASES {
+            for cmd in [
+                [0xFF, 0x01],
+                [0x20, 200],
+                [0x21, 150],
+                [0x10, 0],
+                [0x11, 200],
+            ] {
+                let t0 = h.avr.cycles();
+                h.write(&cmd).unwrap();
+                write_len = h.avr.cycles() - t0;
+                h.settle(2).unwrap();
+            }
+            let mut waited = 0;
+            while h.outputs().duty.contains(&0) {
+                assert!(waited < 1000, "{scl}: motors start: {:?}", h.outputs());
+                h.avr.run_cycles(MS).unwrap();
+                waited += 1;
+            }
+            // the next motor tick begins 20 ms after this one
+            let at = long_pass_start(&mut h) + 20 * MS - ESTOP_FROM + k * ESTOP_STEP;
+            h.avr.run_cycles(at - write_len - h.avr.cycles()).unwrap();
+            h.write(&[0xFF, 0x00]).unwrap();
+            let stop = h.avr.cycles();
+            let mut zero_at = None;
+            while h.avr.cycles() < stop + 3 * MS {
+                h.avr.run_cycles(16).unwrap();
+                let d = h.outputs().duty;
+                match zero_at {
+                    None if d == [0; 4] => zero_at = Some(h.avr.cycles()),
+                    Some(z) => assert_eq!(
+                        d,
+                        [0; 4],
+                        "{scl}, phase {k}: a motor restarted {} cycles after the STOP",
+                        h.avr.cycles() - z
+                    ),
+                    None => {}
+                }
+            }
+            let lat = zero_at.expect("duties reach 0") - stop;
+            worst = worst.max((lat, k));
+            h.settle(2).unwrap();
+            let st = wr(&mut h, &[0xF0], 1)[0];
+            assert_eq!(st & STATUS_ESTOP, STATUS_ESTOP, "{scl}, phase {k}: latched");
+        }
+        let (lat, k) = worst;
+        eprintln!(
+            "{scl} Hz: worst FF 00 STOP -> every duty 0 over {ESTOP_PHASES} phases: {lat} cycles \
+             ({:.0} us, phase {k})",
+            lat as f64 / 16.0
+        );
+        if lat > MS {
+            over.push(format!("{scl} Hz: {lat} cycles, phase {k}"));
+        }
+    }
+    assert!(over.is_empty(), "worst E-stop latency > 1 ms: {over:?}");
+}
+
 /// A battery below the 6.0 V cut-off: voltage fault, E-stop latch, relay open; resume refused.
 #[test]
 fn voltage_fault_from_the_adc() {

@@ -46,6 +46,12 @@ impl Bus {
     #[inline(never)]
     fn speculate(&mut self) {
         self.target.start(Direction::Read);
+        // The E-stop fast path: every write closes here (STOP, or the repeated START of a
+        // combined transaction), so `FF 00` cuts the motors now, not when the main loop next
+        // takes its frames (up to a pass, ~1.25 ms, later). The frame is queued as usual.
+        if self.target.take_estop() {
+            board::estop_motors();
+        }
         twi::set_read_ready(true);
         twi::set_tx(self.target.peek_read());
     }
@@ -159,7 +165,14 @@ fn main() -> ! {
             ctl.notes(notes);
             dirty = true;
         }
-        while let Some(frame) = TARGET.with(|bus| bus.target.take_frame()) {
+        // The queue empty, every E-stop the interrupt applied has reached the controller.
+        while let Some(frame) = TARGET.with(|bus| {
+            let f = bus.target.take_frame();
+            if f.is_none() {
+                board::release_motors();
+            }
+            f
+        }) {
             #[cfg(feature = "stall-test")]
             if frame.kept() == STALL_FRAME {
                 loop {}
