@@ -496,8 +496,12 @@ impl Target {
         if len == 0 {
             return;
         }
+        // A three-byte frame's last byte is a right PEC. A closure, so it is only evaluated
+        // where the first bytes call for it (this runs in the board's interrupt).
+        let write_pec = self.write_pec;
+        let pec_right = || len == 3 && (cfg!(fuzzing) || write_pec.value() == 0);
         if let Some(q) = Query::from_code(self.rx.bytes[0]) {
-            if len <= 2 || (len == 3 && (cfg!(fuzzing) || self.write_pec.value() == 0)) {
+            if len <= 2 || pec_right() {
                 self.selected = q;
             }
         }
@@ -518,10 +522,7 @@ impl Target {
         // when its PEC is right (the write's running PEC is 0, as for a query above). The
         // controller obeys it even when PEC is required and whatever its state. Only a frame
         // queued for the controller is flagged, so the board and the controller agree.
-        if rx[0] == u8::from(Code::EmergencyStop)
-            && rx[1] == 0
-            && (len == 2 || (len == 3 && (cfg!(fuzzing) || self.write_pec.value() == 0)))
-        {
+        if rx[0] == u8::from(Code::EmergencyStop) && rx[1] == 0 && (len == 2 || pec_right()) {
             self.estop = 1;
         }
     }
