@@ -5,17 +5,10 @@ use simavr_harness::hull::{default_elf, Hull};
 fn passes(h: &mut Hull, cycles: u64) -> Vec<u64> {
     let mut out = Vec::new();
     let end = h.avr.cycles() + cycles;
-    let mut last = h.passes();
     let mut t0 = h.avr.cycles();
-    while h.avr.cycles() < end {
-        h.avr.run_cycles(4).unwrap();
-        let p = h.passes();
-        if p != last {
-            let now = h.avr.cycles();
-            out.push(now - t0);
-            t0 = now;
-            last = p;
-        }
+    while let Some(now) = h.next_pass(4, end).unwrap() {
+        out.push(now - t0);
+        t0 = now;
     }
     out
 }

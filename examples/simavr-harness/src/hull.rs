@@ -98,6 +98,19 @@ impl Hull {
         self.avr.peek(self.passes_addr)
     }
 
+    /// Runs in steps of `step` cycles until the main loop starts its next pass; returns the
+    /// cycle at which that was seen, or `None` once cycle `until` is reached first.
+    pub fn next_pass(&mut self, step: u64, until: u64) -> Result<Option<u64>, I2cError> {
+        let last = self.passes();
+        while self.avr.cycles() < until {
+            self.avr.run_cycles(step)?;
+            if self.passes() != last {
+                return Ok(Some(self.avr.cycles()));
+            }
+        }
+        Ok(None)
+    }
+
     /// Runs until the main loop has started `n` more passes (so with `n = 2`, a whole pass ran
     /// after now: frames taken and handled, the tick done, a snapshot installed).
     pub fn settle(&mut self, n: u8) -> Result<(), I2cError> {

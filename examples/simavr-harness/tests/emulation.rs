@@ -180,19 +180,12 @@ const LONG_PASS: u64 = 10_000;
 /// Runs until a main-loop pass longer than [`LONG_PASS`] cycles ends; returns the cycle it began.
 fn long_pass_start(h: &mut Hull) -> u64 {
     let end = h.avr.cycles() + 100 * MS;
-    let mut last = h.passes();
     let mut began = h.avr.cycles();
-    while h.avr.cycles() < end {
-        h.avr.run_cycles(8).unwrap();
-        let p = h.passes();
-        if p != last {
-            let now = h.avr.cycles();
-            if now - began > LONG_PASS {
-                return began;
-            }
-            began = now;
-            last = p;
+    while let Some(now) = h.next_pass(8, end).unwrap() {
+        if now - began > LONG_PASS {
+            return began;
         }
+        began = now;
     }
     panic!("no main-loop pass longer than {LONG_PASS} cycles in 100 ms");
 }
