@@ -76,7 +76,8 @@ fn set_bit(r: *mut u8, mask: u8, on: bool) {
 pub fn reset_cause_and_watchdog() -> ResetCause {
     let flags = rd(MCUSR);
     wr(MCUSR, 0); // clears WDRF (needed before WDE can change) and the others
-                  // SAFETY: `wdr`, then the timed sequence: WDCE | WDE, then within 4 cycles the new value.
+
+    // SAFETY: `wdr`, then the timed sequence: WDCE | WDE, then within 4 cycles the new value.
     unsafe {
         core::arch::asm!(
             "wdr",
