@@ -32,6 +32,8 @@ struct Speed {
     stretch_pc: u32,
     estop_us: f64,
     transactions: usize,
+    /// The worst transaction: what the master did, and (TWI status, cycles) per interrupt.
+    worst_tx: String,
 }
 
 /// xorshift32
@@ -70,6 +72,7 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
         (vec![0xFF, 1], 0),
     ];
     let mut per_tx: Vec<f64> = Vec::new();
+    let mut worst_tx = (0.0f64, String::new());
     let mut all_cycles = 0u64;
     let mut all_n = 0u64;
     let mut isr_max = 0;
@@ -82,16 +85,27 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
             h.write_read(bytes, n).map(|_| ())
         };
         r.unwrap_or_else(|e| panic!("{bytes:02x?}/{n}: {e:?}"));
-        let runs: Vec<u64> = h
+        let twi: Vec<(u8, u64)> = h
             .avr
             .take_isr_runs()
             .iter()
             .filter(|r| r.vector == TWI_VECTOR)
-            .map(|r| r.cycles() + HW_RESPONSE)
+            .map(|r| (r.twsr, r.cycles() + HW_RESPONSE))
             .collect();
+        let runs: Vec<u64> = twi.iter().map(|r| r.1).collect();
         if !runs.is_empty() {
             let sum: u64 = runs.iter().sum();
-            per_tx.push(sum as f64 / runs.len() as f64);
+            let avg = sum as f64 / runs.len() as f64;
+            per_tx.push(avg);
+            if avg > worst_tx.0 {
+                let what = match (bytes.is_empty(), n) {
+                    (_, 0) => format!("write {bytes:02X?}"),
+                    (true, n) => format!("read {n}"),
+                    (false, n) => format!("write {bytes:02X?}, read {n}"),
+                };
+                let per: Vec<String> = twi.iter().map(|(s, c)| format!("{s:02X}:{c}")).collect();
+                worst_tx = (avg, format!("{what}: {}", per.join(" ")));
+            }
             all_cycles += sum;
             all_n += runs.len() as u64;
             isr_max = isr_max.max(*runs.iter().max().unwrap());
@@ -147,6 +161,7 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
         stretch_pc: worst.map_or(0, |s| s.set_pc),
         estop_us: estop.map_or(f64::INFINITY, |c| c as f64 * 1e6 / F_CPU as f64),
         transactions: fixed.len() + 300,
+        worst_tx: worst_tx.1,
     }
 }
 
@@ -275,6 +290,10 @@ fn main() {
     println!(
         "The longest stretches began with the CPU at pc 0x{:04x} / 0x{:04x} (`avr-addr2line -fCe FW.elf`).",
         a.stretch_pc, b.stretch_pc
+    );
+    println!(
+        "Worst transaction (TWI status:cycles per interrupt): 100 kHz {}; 400 kHz {}.",
+        a.worst_tx, b.worst_tx
     );
     if fails.is_empty() {
         println!("\nall budgets met");
