@@ -125,8 +125,12 @@ impl RawFrame {
 ///
 /// The status byte is rendered twice: as it is, and with the latched error cleared, which is
 /// what reads after a status read see until the next snapshot.
+///
+/// `repr(C)`, bytes only: its memory is its flat image ([`Responses::to_bytes`], the layout a
+/// [`Target`] serves reads from), so a board may copy it as bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[repr(C)]
 pub struct Responses {
     /// Generation of this snapshot (wrapping; informational).
     pub generation: u8,
@@ -159,9 +163,61 @@ pub struct Responses {
 /// Room for the longest extension response (0xF1, 32 bytes).
 pub const EXT_LEN: usize = 32;
 
+/// Bytes of a snapshot's flat image ([`Responses::to_bytes`]): 38, and 71 with `ext`.
+pub const SNAPSHOT: usize = 38
+    + if cfg!(feature = "ext") {
+        EXT_LEN + 1
+    } else {
+        0
+    };
+
+/// Offsets of the fields of [`Responses`] in its flat image (its `repr(C)` layout).
+mod at {
+    pub const EPOCH: u8 = 1;
+    pub const STATUS: u8 = 2;
+    pub const BATTERY: u8 = 4;
+    pub const POSITION: u8 = 9;
+    pub const CANNON: u8 = 13;
+    pub const GPS: u8 = 14;
+    pub const ALL_SENSORS: u8 = 22;
+    #[cfg(feature = "ext")]
+    pub const EXT: u8 = 38;
+    #[cfg(feature = "ext")]
+    pub const EXT_LEN: u8 = 70;
+}
+
+// The flat image is the struct's memory: a board may copy a `Responses` as bytes.
+const _: () = {
+    use core::mem::{align_of, offset_of, size_of};
+    assert!(size_of::<Responses>() == SNAPSHOT && align_of::<Responses>() == 1);
+    assert!(offset_of!(Responses, error_epoch) == at::EPOCH as usize);
+    assert!(offset_of!(Responses, status) == at::STATUS as usize);
+    assert!(offset_of!(Responses, status_cleared) == at::STATUS as usize + 1);
+    assert!(offset_of!(Responses, battery) == at::BATTERY as usize);
+    assert!(offset_of!(Responses, position) == at::POSITION as usize);
+    assert!(offset_of!(Responses, cannon) == at::CANNON as usize);
+    assert!(offset_of!(Responses, gps) == at::GPS as usize);
+    assert!(offset_of!(Responses, all_sensors) == at::ALL_SENSORS as usize);
+    #[cfg(feature = "ext")]
+    assert!(offset_of!(Responses, ext) == at::EXT as usize);
+    #[cfg(feature = "ext")]
+    assert!(offset_of!(Responses, ext_len) == at::EXT_LEN as usize);
+    // Both snapshots are indexed in 8 bits, one past the end included.
+    assert!(2 * SNAPSHOT < 255);
+};
+
 impl Default for Responses {
     fn default() -> Self {
         Responses::ZERO
+    }
+}
+
+/// `dst[at..at + N] = src`, in a `const fn`.
+const fn put<const N: usize>(dst: &mut [u8; SNAPSHOT], at: u8, src: &[u8; N]) {
+    let mut i = 0;
+    while i < N {
+        dst[at as usize + i] = src[i];
+        i += 1;
     }
 }
 
@@ -182,6 +238,26 @@ impl Responses {
         #[cfg(feature = "ext")]
         ext_len: 0,
     };
+
+    /// The flat image: the fields in order, as a [`Target`] holds a snapshot.
+    pub const fn to_bytes(&self) -> [u8; SNAPSHOT] {
+        let mut b = [0; SNAPSHOT];
+        b[0] = self.generation;
+        b[at::EPOCH as usize] = self.error_epoch;
+        b[at::STATUS as usize] = self.status.bits();
+        b[at::STATUS as usize + 1] = self.status_cleared.bits();
+        put(&mut b, at::BATTERY, &self.battery);
+        put(&mut b, at::POSITION, &self.position);
+        b[at::CANNON as usize] = self.cannon;
+        put(&mut b, at::GPS, &self.gps);
+        put(&mut b, at::ALL_SENSORS, &self.all_sensors);
+        #[cfg(feature = "ext")]
+        {
+            put(&mut b, at::EXT, &self.ext);
+            b[at::EXT_LEN as usize] = self.ext_len;
+        }
+        b
+    }
 }
 
 /// What reads did since the main loop last looked, so the controller can follow.
@@ -204,19 +280,8 @@ const fn inc(n: u8) -> u8 {
     n.wrapping_add((n != u8::MAX) as u8)
 }
 
-/// The parts [`Target::stage`] copies a snapshot in.
-pub const STAGE_PARTS: u8 = if cfg!(feature = "ext") { 18 } else { 10 };
-
-/// `dst[AT..AT + 4] = src[AT..AT + 4]` as one 4-byte move (straight loads and stores on AVR,
-/// no loop), nothing when out of range.
-#[inline(always)]
-fn copy4<const AT: usize, const N: usize>(dst: &mut [u8; N], src: &[u8; N]) {
-    let d = dst.get_mut(AT..).and_then(|d| d.first_chunk_mut::<4>());
-    let s = src.get(AT..).and_then(|s| s.first_chunk::<4>());
-    if let (Some(d), Some(s)) = (d, s) {
-        *d = *s;
-    }
-}
+/// The parts [`Target::stage`] copies a snapshot in: [`SNAPSHOT`] bytes, 4 per part.
+pub const STAGE_PARTS: u8 = SNAPSHOT.div_ceil(4) as u8;
 
 /// Frames the target holds for the main loop (a power of two).
 pub const QUEUE: usize = 4;
@@ -240,6 +305,10 @@ enum Phase {
 }
 
 /// The bus target. See the module docs.
+///
+/// Laid out for an 8-bit interrupt: both snapshots are one flat byte array, and an open read
+/// is three 8-bit indices into it (next byte, end, start), so serving a byte is one indexed
+/// load; its PEC is complete (address bytes included) from the moment the read opens.
 #[derive(Debug, Clone, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Target {
@@ -253,14 +322,23 @@ pub struct Target {
     combined: bool,
     selected: Query,
     read_query: Query,
-    read_pos: u8,
+    /// Index into `bufs` of the read's next byte; one past `read_end` and on, 0x00 padding
+    /// (saturates at 255).
+    read_at: u8,
+    /// Index into `bufs` one past the read's response: the PEC byte's position.
+    read_end: u8,
+    /// Index into `bufs` of the read's first byte (`read_at` still there: nothing served).
+    read_start: u8,
+    /// PEC of the read so far, address bytes included.
     read_pec: Pec,
-    /// `read_pec` still lacks the address byte of the read.
-    read_pec_fresh: bool,
-    /// Two snapshots: reads serve `bufs[active]`; the main loop stages the next one into the
-    /// other ([`Target::stage`]) in short pieces and switches with [`Target::flip`], so no
-    /// critical section copies a whole snapshot.
-    bufs: [Responses; 2],
+    /// Two snapshots' flat images ([`Responses::to_bytes`]): reads serve the one at offset
+    /// `active`; the main loop stages the next one into the other ([`Target::staging`]) in
+    /// short pieces and switches with [`Target::flip`], so no critical section copies a whole
+    /// snapshot. The served one's 0xEF status and sequence bytes are kept current by the
+    /// target.
+    bufs: [[u8; SNAPSHOT]; 2],
+    /// Offset in `bufs` of the snapshot reads serve: 0 or [`SNAPSHOT`].
+    active: u8,
     status_was_read: bool,
     sequence: u8,
     notes: ReadNotes,
@@ -269,14 +347,6 @@ pub struct Target {
     queue: [u8; QUEUE * SLOT],
     queue_head: u8,
     queue_len: u8,
-    /// Length of `read_query`'s response, PEC excluded ([`Target::response_len`]): set when a
-    /// read starts and when a snapshot is flipped in, so serving a byte does not recompute it.
-    read_len: u8,
-    /// Which of `bufs` reads serve: 0 or 1.
-    active: u8,
-    /// Length of `selected`'s response ([`Target::response_len`]), so opening a read (at every
-    /// STOP, for the speculative read of a board) does not compute it.
-    selected_len: u8,
     /// The PEC of the write address byte alone, and of the read address byte alone.
     address_pecs: [Pec; 2],
     /// The last write closed was an Emergency Stop ([`Target::take_estop`]): 0 or 1.
@@ -288,6 +358,10 @@ impl Target {
     ///
     /// A `const fn`: a board can build its target at compile time.
     pub const fn new(address: u8, responses: Responses) -> Target {
+        let mut image = responses.to_bytes();
+        // `patch`, for the first snapshot: no status read yet, sequence 0.
+        image[at::ALL_SENSORS as usize + AllSensors::STATUS_INDEX] = image[at::STATUS as usize];
+        image[at::ALL_SENSORS as usize + AllSensors::SEQUENCE_INDEX] = 0;
         Target {
             address,
             phase: Phase::Idle,
@@ -300,11 +374,12 @@ impl Target {
             combined: false,
             selected: Query::Status,
             read_query: Query::Status,
-            read_len: 1,
-            read_pos: 0,
+            read_at: 0,
+            read_end: 0,
+            read_start: 0,
             read_pec: Pec::new(),
-            read_pec_fresh: false,
-            bufs: [responses; 2],
+            bufs: [image; 2],
+            active: 0,
             status_was_read: false,
             sequence: 0,
             notes: ReadNotes {
@@ -315,8 +390,6 @@ impl Target {
             queue: [0; QUEUE * SLOT],
             queue_head: 0,
             queue_len: 0,
-            active: 0,
-            selected_len: const { Query::Status.response_len() as u8 },
             address_pecs: [
                 Pec::new().update(write_address(address)),
                 Pec::new().update(read_address(address)),
@@ -325,14 +398,92 @@ impl Target {
         }
     }
 
+    /// The byte at `i` of `bufs`, both snapshots end to end (0 out of range).
+    #[inline(always)]
+    fn buf(&self, i: u8) -> u8 {
+        self.bufs
+            .as_flattened()
+            .get(i as usize)
+            .copied()
+            .unwrap_or(0)
+    }
+
+    /// Keeps the served snapshot's 0xEF bytes 0 (the status byte, as a status read now sees
+    /// it) and 15 (the sequence number) current: after a flip, and after a read that changed
+    /// either. Reads then serve 0xEF, like every response, straight from the buffer.
+    #[inline(always)]
+    fn patch(&mut self) {
+        let status_at = at::STATUS as usize + self.status_was_read as usize;
+        let sequence = self.sequence;
+        let served = self.served_mut();
+        served[at::ALL_SENSORS as usize + AllSensors::STATUS_INDEX] = served[status_at];
+        served[at::ALL_SENSORS as usize + AllSensors::SEQUENCE_INDEX] = sequence;
+    }
+
     /// The snapshot reads serve.
     #[inline(always)]
-    fn responses(&self) -> &Responses {
+    fn served_mut(&mut self) -> &mut [u8; SNAPSHOT] {
         if self.active == 0 {
-            &self.bufs[0]
+            &mut self.bufs[0]
         } else {
-            &self.bufs[1]
+            &mut self.bufs[1]
         }
+    }
+
+    /// Where `q`'s response is in the served snapshot: (offset from the snapshot's start,
+    /// length, PEC excluded).
+    #[inline(always)]
+    fn span(&self, q: Query) -> (u8, u8) {
+        match q {
+            Query::Status => (at::STATUS + self.status_was_read as u8, 1),
+            Query::Battery => (at::BATTERY, const { Query::Battery.response_len() as u8 }),
+            Query::Position => (at::POSITION, const { Query::Position.response_len() as u8 }),
+            Query::CannonStatus => (
+                at::CANNON,
+                const { Query::CannonStatus.response_len() as u8 },
+            ),
+            Query::Gps => (at::GPS, const { Query::Gps.response_len() as u8 }),
+            Query::AllSensors => (
+                at::ALL_SENSORS,
+                const { Query::AllSensors.response_len() as u8 },
+            ),
+            Query::GpsPrecise
+            | Query::Telemetry
+            | Query::Diagnostics
+            | Query::Version
+            | Query::Counters
+            | Query::Options => self.ext_span(),
+        }
+    }
+
+    /// The extension response's span (never past its room; empty without `ext`, whose target
+    /// never selects an extension query).
+    #[inline(always)]
+    fn ext_span(&self) -> (u8, u8) {
+        #[cfg(feature = "ext")]
+        {
+            let len = self.buf(self.active + at::EXT_LEN);
+            (
+                at::EXT,
+                if len as usize > EXT_LEN {
+                    EXT_LEN as u8
+                } else {
+                    len
+                },
+            )
+        }
+        #[cfg(not(feature = "ext"))]
+        (0, 0)
+    }
+
+    /// Points the read at `read_query`'s response in the served snapshot, nothing served.
+    #[inline(always)]
+    fn aim_read(&mut self) {
+        let (off, len) = self.span(self.read_query);
+        let start = self.active + off;
+        self.read_at = start;
+        self.read_start = start;
+        self.read_end = start + len;
     }
 
     /// Feeds one event; for [`BusEvent::Read`] returns the byte to send.
@@ -372,28 +523,41 @@ impl Target {
             }
         }
         match dir {
-            Direction::Write => {
-                self.phase = Phase::Writing;
-                self.rx.len = 0;
-                self.write_pec = self.address_pecs[0];
-            }
+            Direction::Write => self.begin_write(),
             Direction::Read => {
                 self.phase = Phase::Reading;
                 self.read_query = self.selected;
-                self.read_len = self.selected_len;
-                self.read_pos = 0;
+                self.aim_read();
                 // A plain read's PEC starts with the read address byte (precomputed); a
-                // combined one's covers the write too, and takes the address byte lazily, with
-                // the first byte sent.
-                if self.combined {
-                    self.read_pec = self.write_pec;
-                    self.read_pec_fresh = true;
+                // combined one's covers the write too.
+                self.read_pec = if self.combined {
+                    self.write_pec.update(read_address(self.address))
                 } else {
-                    self.read_pec = self.address_pecs[1];
-                    self.read_pec_fresh = false;
-                }
+                    self.address_pecs[1]
+                };
             }
         }
+    }
+
+    #[inline(always)]
+    fn begin_write(&mut self) {
+        self.phase = Phase::Writing;
+        self.rx.len = 0;
+        self.write_pec = self.address_pecs[0];
+    }
+
+    /// START + W (own address, write) while the open transaction is a read that has served no
+    /// byte, such as a board's speculative read: what `start(Direction::Write)` does then, in
+    /// a few stores and no call (for an interrupt body that saves only the registers it uses).
+    /// Returns false and changes nothing in any other state; call [`Target::start`] then.
+    #[inline(always)]
+    pub fn start_write_unserved(&mut self) -> bool {
+        if self.phase != Phase::Reading || self.read_at != self.read_start {
+            return false;
+        }
+        self.combined = false;
+        self.begin_write();
+        true
     }
 
     /// The master wrote `b`. Ignored outside a write.
@@ -406,43 +570,29 @@ impl Target {
     }
 
     /// [`Target::peek_read`] of a read that has served no byte yet, such as a board's
-    /// speculative read: the first byte of its response (or its PEC, for an empty one), with
-    /// fewer checks and no call, for a critical section (after [`Target::flip`]). On a read
-    /// that has served bytes it still returns the first one, not the next.
+    /// speculative read: the first byte of its response (or its PEC, for an empty one), for a
+    /// critical section (after [`Target::flip`]). Outside a read, and on a read that has
+    /// served bytes, it returns what [`Target::peek_read`] does.
     #[inline(always)]
     pub fn peek_first(&self) -> u8 {
-        // Only an extension response can be empty: without `ext` every response selected has
-        // at least one byte (`response_len`), and the check is left out.
-        if cfg!(feature = "ext") && self.read_len == 0 {
-            return self.read_pec_value();
-        }
-        let r = self.responses();
-        match self.read_query {
-            // 0xEF's byte 0 is the status byte too.
-            Query::Status | Query::AllSensors => self.status_now(),
-            Query::Battery => r.battery[0],
-            Query::Position => r.position[0],
-            Query::CannonStatus => r.cannon,
-            Query::Gps => r.gps[0],
-            Query::GpsPrecise
-            | Query::Telemetry
-            | Query::Diagnostics
-            | Query::Version
-            | Query::Counters
-            | Query::Options => self.ext_byte(0),
-        }
+        self.peek_read()
     }
 
-    /// The next byte of the read, without advancing: cheap enough to answer before releasing
-    /// the clock. Follow it with [`Target::advance_read`].
-    #[inline]
+    /// The next byte of the read, without advancing: an indexed load, cheap enough to answer
+    /// before releasing the clock. Follow it with [`Target::advance_read`].
+    #[inline(always)]
     pub fn peek_read(&self) -> u8 {
-        let i = self.read_pos;
-        let len = self.read_len;
-        if i < len {
-            self.response_byte(self.read_query, i as usize)
-        } else if i == len {
-            self.read_pec_value()
+        self.byte_at(self.read_at, self.read_pec)
+    }
+
+    /// The byte a read serves at index `i` of `bufs`, with `pec` the read's PEC so far.
+    #[inline(always)]
+    fn byte_at(&self, i: u8, pec: Pec) -> u8 {
+        let end = self.read_end;
+        if i < end {
+            self.buf(i)
+        } else if i == end {
+            pec.value()
         } else {
             0
         }
@@ -454,17 +604,11 @@ impl Target {
         if self.phase != Phase::Reading {
             return;
         }
-        if self.read_pec_fresh {
-            self.read_pec = self.read_pec.update(read_address(self.address));
-            self.read_pec_fresh = false;
+        let i = self.read_at;
+        if i < self.read_end {
+            self.read_pec = self.read_pec.update(self.buf(i));
         }
-        let i = self.read_pos;
-        if i < self.read_len {
-            self.read_pec = self
-                .read_pec
-                .update(self.response_byte(self.read_query, i as usize));
-        }
-        self.read_pos = inc(i);
+        self.read_at = inc(i);
     }
 
     /// [`Target::advance_read`] then [`Target::peek_read`], for a board that passes `sent`, the
@@ -473,31 +617,16 @@ impl Target {
     /// the registers it uses.
     #[inline(always)]
     pub fn advance_read_sent(&mut self, sent: u8) -> u8 {
-        // `pec` is what `read_pec_value` gives, before and after the advance: one update for the
-        // address byte, one for `sent` (flash).
-        let mut pec = if self.read_pec_fresh {
-            self.read_pec.update(read_address(self.address))
-        } else {
-            self.read_pec
-        };
-        let len = self.read_len;
+        let mut pec = self.read_pec;
         if self.phase == Phase::Reading {
-            let i = self.read_pos;
-            if i < len {
+            let i = self.read_at;
+            if i < self.read_end {
                 pec = pec.update(sent);
+                self.read_pec = pec;
             }
-            self.read_pec = pec;
-            self.read_pec_fresh = false;
-            self.read_pos = inc(i);
+            self.read_at = inc(i);
         }
-        let i = self.read_pos;
-        if i < len {
-            self.response_byte_inline(self.read_query, i as usize)
-        } else if i == len {
-            pec.value()
-        } else {
-            0
-        }
+        self.byte_at(self.read_at, pec)
     }
 
     /// Bytes of the current read still to come before the 0x00 padding: the rest of the
@@ -506,7 +635,7 @@ impl Target {
         if self.phase != Phase::Reading {
             return 0;
         }
-        (self.read_len as usize + 1).saturating_sub(self.read_pos as usize)
+        (self.read_end as usize + 1).saturating_sub(self.read_at as usize)
     }
 
     /// [`Target::peek_read`] then [`Target::advance_read`]. Outside a read, 0x00.
@@ -518,102 +647,6 @@ impl Target {
         let b = self.peek_read();
         self.advance_read();
         b
-    }
-
-    /// The length of `q`'s response in the installed snapshot, PEC excluded.
-    ///
-    /// With `ext`, the extension arms return a loaded value, not a constant, so LLVM cannot
-    /// turn this `match` into a lookup table (which on AVR would sit in SRAM); without `ext`
-    /// every arm is a constant and it becomes a 21-byte table (an opaque value instead costs
-    /// more flash than the table's RAM). Not inlined: it runs when a query is selected and at
-    /// a flip, not per byte.
-    #[inline(never)]
-    fn response_len(&self, q: Query) -> u8 {
-        match q {
-            Query::Battery => const { Query::Battery.response_len() as u8 },
-            Query::Position => const { Query::Position.response_len() as u8 },
-            Query::CannonStatus => const { Query::CannonStatus.response_len() as u8 },
-            Query::Status => const { Query::Status.response_len() as u8 },
-            Query::Gps => const { Query::Gps.response_len() as u8 },
-            Query::AllSensors => const { Query::AllSensors.response_len() as u8 },
-            Query::GpsPrecise
-            | Query::Telemetry
-            | Query::Diagnostics
-            | Query::Version
-            | Query::Counters
-            | Query::Options => self.ext_len(),
-        }
-    }
-
-    /// Bytes of the extension response in use (0 without the `ext` feature, whose target
-    /// never selects an extension query).
-    #[inline(always)]
-    fn ext_len(&self) -> u8 {
-        #[cfg(feature = "ext")]
-        return self.responses().ext_len;
-        #[cfg(not(feature = "ext"))]
-        0
-    }
-
-    #[inline(always)]
-    fn ext_byte(&self, _i: usize) -> u8 {
-        #[cfg(feature = "ext")]
-        {
-            let r = self.responses();
-            r.ext
-                .get(..r.ext_len as usize)
-                .and_then(|s| s.get(_i))
-                .copied()
-                .unwrap_or(0)
-        }
-        #[cfg(not(feature = "ext"))]
-        0
-    }
-
-    fn read_pec_value(&self) -> u8 {
-        // The PEC still lacks the read's address byte only before the first byte is served,
-        // i.e. the PEC is the first byte: an empty response, which only an extension query has.
-        if cfg!(feature = "ext") && self.read_pec_fresh {
-            self.read_pec.update(read_address(self.address)).value()
-        } else {
-            self.read_pec.value()
-        }
-    }
-
-    fn status_now(&self) -> u8 {
-        if self.status_was_read {
-            self.responses().status_cleared.bits()
-        } else {
-            self.responses().status.bits()
-        }
-    }
-
-    fn response_byte(&self, q: Query, i: usize) -> u8 {
-        self.response_byte_inline(q, i)
-    }
-
-    #[inline(always)]
-    fn response_byte_inline(&self, q: Query, i: usize) -> u8 {
-        let r = self.responses();
-        let pick = |s: &[u8]| s.get(i).copied().unwrap_or(0);
-        match q {
-            Query::Status => self.status_now(),
-            Query::Battery => pick(&r.battery),
-            Query::Position => pick(&r.position),
-            Query::CannonStatus => r.cannon,
-            Query::Gps => pick(&r.gps),
-            Query::AllSensors => match i {
-                AllSensors::STATUS_INDEX => self.status_now(),
-                AllSensors::SEQUENCE_INDEX => self.sequence,
-                _ => pick(&r.all_sensors),
-            },
-            Query::GpsPrecise
-            | Query::Telemetry
-            | Query::Diagnostics
-            | Query::Version
-            | Query::Counters
-            | Query::Options => self.ext_byte(i),
-        }
     }
 
     /// STOP.
@@ -644,7 +677,6 @@ impl Target {
         if let Some(q) = Query::accepted(self.rx.bytes[0]) {
             if len <= 2 || pec_right() {
                 self.selected = q;
-                self.selected_len = self.response_len(q);
             }
         }
         if self.queue_len as usize >= QUEUE {
@@ -673,7 +705,7 @@ impl Target {
     }
 
     fn close_read(&mut self) {
-        if self.read_pos == 0 {
+        if self.read_at == self.read_start {
             return;
         }
         match self.read_query {
@@ -683,13 +715,14 @@ impl Target {
                 self.sequence = next_sequence(self.sequence);
                 self.notes.all_sensors_reads = inc(self.notes.all_sensors_reads);
             }
-            _ => {}
+            _ => return,
         }
+        self.patch();
     }
 
     fn note_status_read(&mut self) {
         self.status_was_read = true;
-        self.notes.status_read = Some(self.responses().error_epoch);
+        self.notes.status_read = Some(self.buf(self.active + at::EPOCH));
     }
 
     /// True once after a write closed (by STOP or repeated START) with a frame that
@@ -738,63 +771,30 @@ impl Target {
     /// the new snapshot. (An interrupt-driven board stages in parts instead, [`Target::stage`],
     /// so that no critical section copies a whole snapshot.)
     pub fn install(&mut self, responses: &Responses) {
-        *self.staging() = *responses;
+        *self.staging() = responses.to_bytes();
         self.flip();
     }
 
-    /// Copies part `part` (0…[`STAGE_PARTS`]) of `responses` into the snapshot that reads do
-    /// not serve; other parts are ignored. Each part is at most 4 bytes, so an
+    /// Copies part `part` (0…[`STAGE_PARTS`]) of `responses`' flat image into the snapshot
+    /// that reads do not serve; other parts are ignored. Each part is at most 4 bytes, so an
     /// interrupt-driven board can stage a snapshot in critical sections of a few dozen cycles
     /// each, with interrupts between them (reads go on from the other snapshot), and then
-    /// switch to it with [`Target::flip`] while no read is open. A part is copied byte by
-    /// byte: on AVR a `memcpy` call costs more than such a copy.
-    #[inline(never)]
+    /// switch to it with [`Target::flip`] while no read is open.
     pub fn stage(&mut self, responses: &Responses, part: u8) {
-        let r = responses;
-        let back = self.staging();
-        match part {
-            0 => {
-                back.generation = r.generation;
-                back.error_epoch = r.error_epoch;
-                back.status = r.status;
-                back.status_cleared = r.status_cleared;
-            }
-            1 => copy4::<0, 5>(&mut back.battery, &r.battery),
-            2 => {
-                back.battery[4] = r.battery[4];
-                back.cannon = r.cannon;
-                #[cfg(feature = "ext")]
-                {
-                    back.ext_len = r.ext_len;
-                }
-            }
-            3 => back.position = r.position,
-            4 => copy4::<0, 8>(&mut back.gps, &r.gps),
-            5 => copy4::<4, 8>(&mut back.gps, &r.gps),
-            6 => copy4::<0, 16>(&mut back.all_sensors, &r.all_sensors),
-            7 => copy4::<4, 16>(&mut back.all_sensors, &r.all_sensors),
-            8 => copy4::<8, 16>(&mut back.all_sensors, &r.all_sensors),
-            9 => copy4::<12, 16>(&mut back.all_sensors, &r.all_sensors),
-            #[cfg(feature = "ext")]
-            10..=17 => {
-                // A computed offset, or eight more arms: flash for cycles, and this runs in
-                // the main loop (the critical section is around the call, not in it).
-                let at = (part as usize - 10) * 4;
-                if let (Some(d), Some(s)) = (back.ext.get_mut(at..at + 4), r.ext.get(at..at + 4)) {
-                    for (d, s) in d.iter_mut().zip(s) {
-                        *d = *s;
-                    }
-                }
-            }
-            _ => {}
+        let at = part as usize * 4;
+        let end = (at + 4).min(SNAPSHOT);
+        let image = responses.to_bytes();
+        if let (Some(d), Some(s)) = (self.staging().get_mut(at..end), image.get(at..end)) {
+            d.copy_from_slice(s);
         }
     }
 
-    /// The snapshot that reads do not serve, the one [`Target::flip`] switches to: what
-    /// [`Target::stage`] copies into. A board may fill it any way, in as many pieces (critical
-    /// sections) as it likes, such as a few bytes at a time from a byte view of its own.
+    /// The snapshot that reads do not serve, the one [`Target::flip`] switches to, as its flat
+    /// image ([`Responses::to_bytes`]): what [`Target::stage`] copies into. A board may fill
+    /// it any way, in as many pieces (critical sections) as it likes, such as a few bytes at a
+    /// time from a byte view of a [`Responses`].
     #[inline(always)]
-    pub fn staging(&mut self) -> &mut Responses {
+    pub fn staging(&mut self) -> &mut [u8; SNAPSHOT] {
         if self.active == 0 {
             &mut self.bufs[1]
         } else {
@@ -806,20 +806,14 @@ impl Target {
     /// Call it while no read is open ([`Target::is_idle`], or a read that has served no byte
     /// yet: [`Target::peek_read`] then returns the new snapshot's first byte).
     pub fn flip(&mut self) {
-        self.active ^= 1;
-        // Only an extension response's length depends on the snapshot: set as `response_len`
-        // has it, inline (this runs with interrupts off).
-        #[cfg(feature = "ext")]
-        {
-            let ext_len = self.responses().ext_len;
-            if self.read_query.is_extension() {
-                self.read_len = ext_len;
-            }
-            if self.selected.is_extension() {
-                self.selected_len = ext_len;
-            }
-        }
+        self.active = if self.active == 0 { SNAPSHOT as u8 } else { 0 };
         self.status_was_read = self.notes.status_read.is_some();
+        self.patch();
+        // An open read that has served nothing moves to the new snapshot; one that has served
+        // bytes (not allowed) keeps its indices (into what is now the staging snapshot).
+        if self.phase == Phase::Reading && self.read_at == self.read_start {
+            self.aim_read();
+        }
     }
 
     /// True when no transaction is open (a snapshot can be installed without a half-served
@@ -1076,9 +1070,9 @@ mod tests {
         for part in 0..STAGE_PARTS {
             staged.stage(&b, part);
         }
-        *written.staging() = b;
+        *written.staging() = b.to_bytes();
         assert_eq!(staged, written);
-        assert_eq!(*staged.staging(), b);
+        assert_eq!(*staged.staging(), b.to_bytes());
         written.flip();
         assert_eq!(read_all(&mut written), read_all(&mut Target::new(0x08, b)));
     }

@@ -25,7 +25,7 @@ use hull_atmega328p::shared::IsrCell;
 use hull_atmega328p::twi::{self, Event};
 use hull_controller::config::{ConstConfig, Fixed};
 use hull_controller::hw::ResetCause;
-use hull_controller::target::{Direction, RawFrame, ReadNotes, Responses, Target};
+use hull_controller::target::{Direction, RawFrame, ReadNotes, Responses, Target, SNAPSHOT};
 use hull_controller::{Config, Controller, Instant};
 
 const CONFIG: Config = Config::DEFAULT;
@@ -154,25 +154,11 @@ fn next_frame() -> Option<RawFrame> {
     })
 }
 
-/// Bytes of a snapshot: every field of `Responses` is a byte or an array of bytes, so it has
-/// alignment 1 and no padding (its size is the sum of its fields').
-const SNAPSHOT: usize = core::mem::size_of::<Responses>();
-const _: () = assert!(
-    core::mem::align_of::<Responses>() == 1
-        && SNAPSHOT == 4 + 5 + 4 + 1 + 8 + 16 + if cfg!(feature = "ext") { 33 } else { 0 }
-);
-
-/// The snapshot as its bytes.
+/// The snapshot as its bytes: its flat image (`Responses::to_bytes`) without a copy.
 fn bytes(r: &Responses) -> &[u8; SNAPSHOT] {
-    // SAFETY: `Responses` has no padding (above): each of its bytes is an initialised integer.
+    // SAFETY: `Responses` is `repr(C)` of bytes and byte arrays, with no padding, and its memory
+    // is its flat image (the core asserts its size, alignment 1 and every field's offset).
     unsafe { &*core::ptr::from_ref(r).cast::<[u8; SNAPSHOT]>() }
-}
-
-/// The snapshot as its bytes, to write.
-fn bytes_mut(r: &mut Responses) -> &mut [u8; SNAPSHOT] {
-    // SAFETY: as `bytes`; every byte pattern is a valid `Responses` (bytes and byte arrays, the
-    // status bytes `bitflags` over a `u8`).
-    unsafe { &mut *core::ptr::from_mut(r).cast::<[u8; SNAPSHOT]>() }
 }
 
 /// Bytes staged per critical section.
@@ -192,7 +178,7 @@ fn stage(r: &Responses) {
             SNAPSHOT
         };
         TARGET.with(|bus| {
-            let dst = bytes_mut(bus.target.staging());
+            let dst = bus.target.staging();
             if let (Some(d), Some(s)) = (dst.get_mut(at..end), src.get(at..end)) {
                 for (d, s) in d.iter_mut().zip(s) {
                     *d = *s;
