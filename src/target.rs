@@ -283,6 +283,15 @@ const fn inc(n: u8) -> u8 {
 /// The parts [`Target::stage`] copies a snapshot in: [`SNAPSHOT`] bytes, 4 per part.
 pub const STAGE_PARTS: u8 = SNAPSHOT.div_ceil(4) as u8;
 
+/// Sets a snapshot's 0xEF status byte (the status byte as reads see it: cleared once a status
+/// read was seen) and sequence number.
+#[inline(always)]
+fn patch(snapshot: &mut [u8; SNAPSHOT], status_was_read: bool, sequence: u8) {
+    let status = snapshot[at::STATUS as usize + status_was_read as usize];
+    snapshot[at::ALL_SENSORS as usize + AllSensors::STATUS_INDEX] = status;
+    snapshot[at::ALL_SENSORS as usize + AllSensors::SEQUENCE_INDEX] = sequence;
+}
+
 /// Frames the target holds for the main loop (a power of two).
 pub const QUEUE: usize = 4;
 const _: () = assert!(QUEUE.is_power_of_two() && QUEUE * SLOT <= 256);
@@ -351,6 +360,9 @@ pub struct Target {
     address_pecs: [Pec; 2],
     /// The last write closed was an Emergency Stop ([`Target::take_estop`]): 0 or 1.
     estop: u8,
+    /// The staging snapshot's 0xEF status and sequence bytes are what [`Target::flip`] would
+    /// patch in ([`Target::seal`]): set by `seal`, cleared by anything that could change them.
+    sealed: bool,
 }
 
 impl Target {
@@ -395,6 +407,7 @@ impl Target {
                 Pec::new().update(read_address(address)),
             ],
             estop: 0,
+            sealed: false,
         }
     }
 
@@ -413,11 +426,8 @@ impl Target {
     /// either. Reads then serve 0xEF, like every response, straight from the buffer.
     #[inline(always)]
     fn patch(&mut self) {
-        let status_at = at::STATUS as usize + self.status_was_read as usize;
-        let sequence = self.sequence;
-        let served = self.served_mut();
-        served[at::ALL_SENSORS as usize + AllSensors::STATUS_INDEX] = served[status_at];
-        served[at::ALL_SENSORS as usize + AllSensors::SEQUENCE_INDEX] = sequence;
+        let (was_read, sequence) = (self.status_was_read, self.sequence);
+        patch(self.served_mut(), was_read, sequence);
     }
 
     /// The snapshot reads serve.
@@ -717,6 +727,7 @@ impl Target {
             }
             _ => return,
         }
+        self.sealed = false;
         self.patch();
     }
 
@@ -763,6 +774,7 @@ impl Target {
 
     /// What reads did since the last call.
     pub fn take_notes(&mut self) -> ReadNotes {
+        self.sealed = false;
         core::mem::take(&mut self.notes)
     }
 
@@ -795,6 +807,7 @@ impl Target {
     /// time from a byte view of a [`Responses`].
     #[inline(always)]
     pub fn staging(&mut self) -> &mut [u8; SNAPSHOT] {
+        self.sealed = false;
         if self.active == 0 {
             &mut self.bufs[1]
         } else {
@@ -806,14 +819,50 @@ impl Target {
     /// Call it while no read is open ([`Target::is_idle`], or a read that has served no byte
     /// yet: [`Target::peek_read`] then returns the new snapshot's first byte).
     pub fn flip(&mut self) {
-        self.active = if self.active == 0 { SNAPSHOT as u8 } else { 0 };
-        self.status_was_read = self.notes.status_read.is_some();
-        self.patch();
-        // An open read that has served nothing moves to the new snapshot; one that has served
-        // bytes (not allowed) keeps its indices (into what is now the staging snapshot).
-        if self.phase == Phase::Reading && self.read_at == self.read_start {
-            self.aim_read();
+        // Short (a board calls it with interrupts off): the open read that has served nothing
+        // moves by the distance between the snapshots instead of being looked up again; only a
+        // status read's offset (the cleared status byte or not) and an extension response's
+        // length can change with the flip.
+        let (active, shift) = if self.active == 0 {
+            (SNAPSHOT as u8, SNAPSHOT as u8)
+        } else {
+            (0, (SNAPSHOT as u8).wrapping_neg())
+        };
+        self.active = active;
+        let was_read = self.notes.status_read.is_some();
+        self.status_was_read = was_read;
+        if !self.sealed {
+            self.patch();
         }
+        self.sealed = false;
+        // An open read that has served bytes (not allowed) keeps its indices (into what is now
+        // the staging snapshot).
+        if self.phase == Phase::Reading && self.read_at == self.read_start {
+            if self.read_query == Query::Status {
+                let at = active + at::STATUS + was_read as u8;
+                self.read_at = at;
+                self.read_start = at;
+                self.read_end = at + 1;
+            } else if cfg!(feature = "ext") && self.read_query.is_extension() {
+                // its length is the new snapshot's
+                self.aim_read();
+            } else {
+                self.read_at = self.read_at.wrapping_add(shift);
+                self.read_start = self.read_at;
+                self.read_end = self.read_end.wrapping_add(shift);
+            }
+        }
+    }
+
+    /// Fills in the staged snapshot's bytes that the target keeps (0xEF's status byte and
+    /// sequence number) as [`Target::flip`] would, so that the flip, if nothing changes them
+    /// first, does not have to: for a board that flips with interrupts off, one short critical
+    /// section before that one. Optional; a read, [`Target::take_notes`] or
+    /// [`Target::staging`] in between makes the flip fill them in again.
+    pub fn seal(&mut self) {
+        let (was_read, sequence) = (self.notes.status_read.is_some(), self.sequence);
+        patch(self.staging(), was_read, sequence);
+        self.sealed = true;
     }
 
     /// True when no transaction is open (a snapshot can be installed without a half-served
@@ -1058,6 +1107,56 @@ mod tests {
         // install is stage + flip.
         t.install(&b);
         assert_eq!(read_all(&mut t), want_b);
+    }
+
+    #[test]
+    fn a_sealed_snapshot_serves_as_an_unsealed_one_whatever_happens_before_the_flip() {
+        let mut b = snapshot();
+        b.all_sensors = core::array::from_fn(|i| 40 + i as u8);
+        // What may come between the seal and the flip.
+        type Step = fn(&mut Target);
+        let between: [(&str, Step); 4] = [
+            ("nothing", |_| {}),
+            ("an 0xEF read", |t| {
+                write(t, &[0xEF]);
+                read(t, 2);
+            }),
+            ("a status read", |t| {
+                write(t, &[0xF0]);
+                read(t, 1);
+            }),
+            ("take_notes", |t| {
+                t.take_notes();
+            }),
+        ];
+        for (what, step) in between {
+            let mut sealed = Target::new(0x08, snapshot());
+            let mut plain = Target::new(0x08, snapshot());
+            write(&mut sealed, &[0xF0]);
+            read(&mut sealed, 1); // a status read the notes still hold
+            write(&mut plain, &[0xF0]);
+            read(&mut plain, 1);
+            for t in [&mut sealed, &mut plain] {
+                for part in 0..STAGE_PARTS {
+                    t.stage(&b, part);
+                }
+            }
+            sealed.seal();
+            step(&mut sealed);
+            step(&mut plain);
+            sealed.flip();
+            plain.flip();
+            // 0xEF whole: its status byte, sequence number and PEC
+            let all = |t: &mut Target| {
+                write(t, &[0xEF]);
+                t.start(Direction::Read);
+                let bytes: [u8; 17] = core::array::from_fn(|_| t.read_byte());
+                t.stop();
+                bytes
+            };
+            assert_eq!(all(&mut sealed), all(&mut plain), "{what}");
+            assert_eq!(read_all(&mut sealed), read_all(&mut plain), "{what}");
+        }
     }
 
     #[test]

@@ -13,9 +13,10 @@
 //!    It consumes the [`Event`] and calls [`set_tx`] with the byte the next read request will
 //!    transmit. The [`twi_slave_interrupt!`] macro compiles it into three bodies, and the front
 //!    end dispatches on the status:
-//!    - a byte received (0x80–0x98) and a byte sent (0xB8, and 0xA8 while [`read_ready`] is
-//!      set) each jump to an `extern "avr-interrupt"` body of their own. Their handler arms must
-//!      call no function: LLVM then saves only the registers they use (6 instead of 15);
+//!    - a byte received (0x80–0x98), a byte sent (0xB8, and 0xA8 while [`read_ready`] is set)
+//!      and own address + W while [`read_ready`] is set (0x60, [`Event::StartWriteReady`]) each
+//!      jump to an `extern "avr-interrupt"` body of their own. Their handler arms must call no
+//!      function: LLVM then saves only the registers they use (6 instead of 15);
 //!    - every other status: the front end saves the call-clobbered registers itself and calls
 //!      a plain `extern "C"` body with the status in r24 (no register saved twice).
 //!
@@ -78,6 +79,11 @@ pub static mut TWI_READY: u8 = 0;
 pub enum Event {
     /// Own address + W (0x60, or 0x68/0x70/0x78).
     StartWrite,
+    /// Own address + W (0x60) while [`read_ready`] was set: the handler's speculative read is
+    /// open and has served nothing. The handler must clear [`read_ready`] and call no
+    /// function (this status then has a body of its own, which saves only the registers it
+    /// uses).
+    StartWriteReady,
     /// A data byte was received and acknowledged (0x80/0x88/0x90/0x98).
     Received(u8),
     /// STOP or repeated START (0xA0). `repeated`: SDA was low (see the module docs).
@@ -232,7 +238,7 @@ macro_rules! twi_slave_interrupt {
                 // The per-byte statuses have their own bodies, which call no function and so
                 // save only the registers they use.
                 "cpi r25, 0x80",
-                "brcs 4f",
+                "brcs 5f",        // 0x60 (own address + W) with the read ready, or general
                 "cpi r25, 0xA0",  // 0x80, 0x88, 0x90, 0x98: a byte received
                 "brcs 2f",
                 "cpi r25, 0xB8",
@@ -278,6 +284,19 @@ macro_rules! twi_slave_interrupt {
                 "out 0x3f, r24",
                 "pop r24",
                 "reti",
+                // Own address + W while the speculative read is ready (nothing served): a body
+                // of its own, as 0x80 and 0xB8.
+                "5:",
+                "cpi r25, 0x60",
+                "brne 4b",
+                "lds r24, {ready}",
+                "tst r24",
+                "breq 4b",
+                "pop r25",
+                "pop r24",
+                "out 0x3f, r24",
+                "pop r24",
+                "jmp {body_start}",
                 "2:",
                 "pop r25",
                 "pop r24",
@@ -296,6 +315,7 @@ macro_rules! twi_slave_interrupt {
                 body = sym __twi_slave_body,
                 body_rx = sym __twi_slave_body_rx,
                 body_sent = sym __twi_slave_body_sent,
+                body_start = sym __twi_slave_body_start,
                 ready = sym $crate::twi::TWI_READY,
             )
         }
@@ -310,6 +330,10 @@ macro_rules! twi_slave_interrupt {
 
         unsafe extern "avr-interrupt" fn __twi_slave_body_sent() {
             $handler($crate::twi::Event::Sent)
+        }
+
+        unsafe extern "avr-interrupt" fn __twi_slave_body_start() {
+            $handler($crate::twi::Event::StartWriteReady)
         }
     };
 }

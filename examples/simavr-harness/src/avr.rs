@@ -643,6 +643,16 @@ impl Avr {
         }
         Ok(())
     }
+    /// Runs until no interrupt handler is executing (at most `limit` cycles), so that the
+    /// interrupts a bus transaction caused, such as the slave's 0xC0 after the master's final
+    /// NACK, have completed and are in [`Avr::take_isr_runs`].
+    pub fn finish_isrs(&mut self, limit: u64) -> Result<(), I2cError> {
+        let end = self.cycles() + limit;
+        while !self.inner().isr_stack.is_empty() && self.cycles() < end {
+            self.step()?;
+        }
+        Ok(())
+    }
     pub fn run_cycles(&mut self, n: u64) -> Result<(), I2cError> {
         let t = self.cycles() + n;
         self.run_until(t)

@@ -96,6 +96,13 @@ fn on_twi(ev: Event) {
             twi::set_read_ready(false);
             t.start(Direction::Write);
         }
+        Event::StartWriteReady => {
+            // The speculative read is open and has served nothing (that is what the ready flag
+            // says): the target turns it into the write in a few stores, no call. It returns
+            // false only if that were not so; the write is then not received.
+            twi::set_read_ready(false);
+            let _ = t.start_write_unserved();
+        }
         Event::Received(b) => t.write(b),
         Event::StartRead => {
             // A read not opened speculatively (rare): opened as a speculative one is, through
@@ -187,6 +194,8 @@ fn stage(r: &Responses) {
         });
         at = end;
     }
+    // The target's own bytes of the staged snapshot, so that the flip need not fill them in.
+    TARGET.with(|bus| bus.target.seal());
 }
 
 /// Responses equal but for the generation: `last` takes `r`'s generation, then the two are

@@ -5,6 +5,8 @@
 //! E-stop latency > 1 ms).
 //!
 //! usage: report [FW.elf]   (default `$HULL_ELF`, else the release build of ../atmega328p)
+//! `REPORT_EVERY_TX=1` also prints every transaction measured (stderr): its average, then TWI
+//! status:cycles per interrupt.
 //!
 //! Cycle counts are simavr's plus the AVR's 4-cycle interrupt response, which simavr does not
 //! charge: ISR = 4 + vector entry .. RETI inclusive; stretch = TWINT set .. the TWCR write
@@ -85,6 +87,8 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
             h.write_read(bytes, n).map(|_| ())
         };
         r.unwrap_or_else(|e| panic!("{bytes:02x?}/{n}: {e:?}"));
+        // the last interrupt of a read (0xC0, after the master's NACK) may still be running
+        h.avr.finish_isrs(10_000).unwrap();
         let twi: Vec<(u8, u64)> = h
             .avr
             .take_isr_runs()
@@ -97,14 +101,17 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
             let sum: u64 = runs.iter().sum();
             let avg = sum as f64 / runs.len() as f64;
             per_tx.push(avg);
+            let what = match (bytes.is_empty(), n) {
+                (_, 0) => format!("write {bytes:02X?}"),
+                (true, n) => format!("read {n}"),
+                (false, n) => format!("write {bytes:02X?}, read {n}"),
+            };
+            let per: Vec<String> = twi.iter().map(|(s, c)| format!("{s:02X}:{c}")).collect();
             if avg > worst_tx.0 {
-                let what = match (bytes.is_empty(), n) {
-                    (_, 0) => format!("write {bytes:02X?}"),
-                    (true, n) => format!("read {n}"),
-                    (false, n) => format!("write {bytes:02X?}, read {n}"),
-                };
-                let per: Vec<String> = twi.iter().map(|(s, c)| format!("{s:02X}:{c}")).collect();
                 worst_tx = (avg, format!("{what}: {}", per.join(" ")));
+            }
+            if std::env::var_os("REPORT_EVERY_TX").is_some() {
+                eprintln!("{avg:6.1}  {what}: {}", per.join(" "));
             }
             all_cycles += sum;
             all_n += runs.len() as u64;
