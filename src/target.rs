@@ -316,7 +316,7 @@ enum Phase {
 /// The bus target. See the module docs.
 ///
 /// Laid out for an 8-bit interrupt: both snapshots are one flat byte array, and an open read
-/// is three 8-bit indices into it (next byte, end, start), so serving a byte is one indexed
+/// is three 8-bit indices into the served snapshot (next byte, end, start), so serving a byte is one indexed
 /// load; its PEC is complete (address bytes included) from the moment the read opens.
 #[derive(Debug, Clone, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -331,12 +331,12 @@ pub struct Target {
     combined: bool,
     selected: Query,
     read_query: Query,
-    /// Index into `bufs` of the read's next byte; one past `read_end` and on, 0x00 padding
+    /// Index in the served snapshot of the read's next byte; one past `read_end` and on, 0x00 padding
     /// (saturates at 255).
     read_at: u8,
-    /// Index into `bufs` one past the read's response: the PEC byte's position.
+    /// Index in the served snapshot one past the read's response: the PEC byte's position.
     read_end: u8,
-    /// Index into `bufs` of the read's first byte (`read_at` still there: nothing served).
+    /// Index in the served snapshot of the read's first byte (`read_at` still there: nothing served).
     read_start: u8,
     /// PEC of the read so far, address bytes included.
     read_pec: Pec,
@@ -411,12 +411,15 @@ impl Target {
         }
     }
 
-    /// The byte at `i` of `bufs`, both snapshots end to end (0 out of range).
+    /// Byte `i` of the served snapshot (0 out of range).
     #[inline(always)]
-    fn buf(&self, i: u8) -> u8 {
+    fn served(&self, i: u8) -> u8 {
+        // `active + i` is below 256: an index past the snapshot reads the staging one's bytes
+        // only when `i` is out of range, which no caller passes (a read's indices stay within
+        // its response, checked against `read_end`).
         self.bufs
             .as_flattened()
-            .get(i as usize)
+            .get(self.active.wrapping_add(i) as usize)
             .copied()
             .unwrap_or(0)
     }
@@ -445,7 +448,9 @@ impl Target {
     #[inline(always)]
     fn span(&self, q: Query) -> (u8, u8) {
         match q {
-            Query::Status => (at::STATUS + self.status_was_read as u8, 1),
+            // The status byte as reads see it: 0xEF's byte 0, which the target keeps current
+            // (`patch`), so its place does not move when a status read clears it.
+            Query::Status => (at::ALL_SENSORS + AllSensors::STATUS_INDEX as u8, 1),
             Query::Battery => (at::BATTERY, const { Query::Battery.response_len() as u8 }),
             Query::Position => (at::POSITION, const { Query::Position.response_len() as u8 }),
             Query::CannonStatus => (
@@ -472,7 +477,7 @@ impl Target {
     fn ext_span(&self) -> (u8, u8) {
         #[cfg(feature = "ext")]
         {
-            let len = self.buf(self.active + at::EXT_LEN);
+            let len = self.served(at::EXT_LEN);
             (
                 at::EXT,
                 if len as usize > EXT_LEN {
@@ -490,10 +495,9 @@ impl Target {
     #[inline(always)]
     fn aim_read(&mut self) {
         let (off, len) = self.span(self.read_query);
-        let start = self.active + off;
-        self.read_at = start;
-        self.read_start = start;
-        self.read_end = start + len;
+        self.read_at = off;
+        self.read_start = off;
+        self.read_end = off + len;
     }
 
     /// Feeds one event; for [`BusEvent::Read`] returns the byte to send.
@@ -570,6 +574,29 @@ impl Target {
         true
     }
 
+    /// [`Target::stop`] then [`Target::start`]`(`[`Direction::Read`]`)` at the end of a read,
+    /// for a board that opens the next read in advance (its speculative read) when the master
+    /// NACKs the last byte: the same effect, with less work, since a read selects nothing: the
+    /// new read is the same query's, from its first byte, its PEC from the read address byte
+    /// alone. Returns the new read's first byte ([`Target::peek_read`]). Outside a read it is
+    /// `stop` then `start(Direction::Read)`.
+    #[inline]
+    pub fn reopen_read(&mut self) -> u8 {
+        if self.phase != Phase::Reading {
+            self.stop();
+            self.start(Direction::Read);
+            return self.peek_read();
+        }
+        self.close_read();
+        self.transaction = self.transaction.wrapping_add(1);
+        self.combined = false;
+        // `read_query` is still `selected` (no write came since the read opened), and its
+        // response is where it was.
+        self.read_at = self.read_start;
+        self.read_pec = self.address_pecs[1];
+        self.peek_read()
+    }
+
     /// The master wrote `b`. Ignored outside a write.
     #[inline]
     pub fn write(&mut self, b: u8) {
@@ -600,7 +627,7 @@ impl Target {
     fn byte_at(&self, i: u8, pec: Pec) -> u8 {
         let end = self.read_end;
         if i < end {
-            self.buf(i)
+            self.served(i)
         } else if i == end {
             pec.value()
         } else {
@@ -616,7 +643,7 @@ impl Target {
         }
         let i = self.read_at;
         if i < self.read_end {
-            self.read_pec = self.read_pec.update(self.buf(i));
+            self.read_pec = self.read_pec.update(self.served(i));
         }
         self.read_at = inc(i);
     }
@@ -733,7 +760,7 @@ impl Target {
 
     fn note_status_read(&mut self) {
         self.status_was_read = true;
-        self.notes.status_read = Some(self.buf(self.active + at::EPOCH));
+        self.notes.status_read = Some(self.served(at::EPOCH));
     }
 
     /// True once after a write closed (by STOP or repeated START) with a frame that
@@ -819,38 +846,22 @@ impl Target {
     /// Call it while no read is open ([`Target::is_idle`], or a read that has served no byte
     /// yet: [`Target::peek_read`] then returns the new snapshot's first byte).
     pub fn flip(&mut self) {
-        // Short (a board calls it with interrupts off): the open read that has served nothing
-        // moves by the distance between the snapshots instead of being looked up again; only a
-        // status read's offset (the cleared status byte or not) and an extension response's
-        // length can change with the flip.
-        let (active, shift) = if self.active == 0 {
-            (SNAPSHOT as u8, SNAPSHOT as u8)
-        } else {
-            (0, (SNAPSHOT as u8).wrapping_neg())
-        };
-        self.active = active;
-        let was_read = self.notes.status_read.is_some();
-        self.status_was_read = was_read;
+        // Short (a board calls it with interrupts off): an open read's indices are relative to
+        // the served snapshot and every response keeps its place, so only an extension
+        // response, whose length is the snapshot's, is looked up again.
+        self.active = if self.active == 0 { SNAPSHOT as u8 } else { 0 };
+        self.status_was_read = self.notes.status_read.is_some();
         if !self.sealed {
             self.patch();
         }
         self.sealed = false;
-        // An open read that has served bytes (not allowed) keeps its indices (into what is now
-        // the staging snapshot).
-        if self.phase == Phase::Reading && self.read_at == self.read_start {
-            if self.read_query == Query::Status {
-                let at = active + at::STATUS + was_read as u8;
-                self.read_at = at;
-                self.read_start = at;
-                self.read_end = at + 1;
-            } else if cfg!(feature = "ext") && self.read_query.is_extension() {
-                // its length is the new snapshot's
-                self.aim_read();
-            } else {
-                self.read_at = self.read_at.wrapping_add(shift);
-                self.read_start = self.read_at;
-                self.read_end = self.read_end.wrapping_add(shift);
-            }
+        // An open read that has served bytes (not allowed) keeps its indices.
+        if cfg!(feature = "ext")
+            && self.read_query.is_extension()
+            && self.phase == Phase::Reading
+            && self.read_at == self.read_start
+        {
+            self.aim_read();
         }
     }
 
@@ -1157,6 +1168,53 @@ mod tests {
             assert_eq!(all(&mut sealed), all(&mut plain), "{what}");
             assert_eq!(read_all(&mut sealed), read_all(&mut plain), "{what}");
         }
+    }
+
+    #[test]
+    fn reopen_read_is_stop_then_start_read() {
+        // every query, read for 0..=20 bytes, plain or combined, status read or not first
+        for q in Query::ALL {
+            for n in 0..=20 {
+                for combined in [false, true] {
+                    let mut a = Target::new(0x08, snapshot());
+                    let mut b = Target::new(0x08, snapshot());
+                    for t in [&mut a, &mut b] {
+                        if n % 3 == 0 {
+                            write(t, &[0xF0]);
+                            read(t, 1);
+                        }
+                        t.start(Direction::Write);
+                        t.write(q.code());
+                        if !combined {
+                            t.stop();
+                        }
+                        t.start(Direction::Read);
+                        for _ in 0..n {
+                            t.read_byte();
+                        }
+                    }
+                    let first = a.reopen_read();
+                    b.stop();
+                    b.start(Direction::Read);
+                    assert_eq!(first, b.peek_read(), "{q:?} {n} {combined}");
+                    assert_eq!(a, b, "{q:?} {n} {combined}");
+                    let ra: [u8; 20] = core::array::from_fn(|_| a.read_byte());
+                    let rb: [u8; 20] = core::array::from_fn(|_| b.read_byte());
+                    assert_eq!(ra, rb, "{q:?} {n} {combined}");
+                }
+            }
+        }
+        // outside a read
+        let mut a = Target::new(0x08, snapshot());
+        let mut b = a.clone();
+        a.start(Direction::Write);
+        b.start(Direction::Write);
+        a.write(0xE1);
+        b.write(0xE1);
+        let first = a.reopen_read();
+        b.stop();
+        b.start(Direction::Read);
+        assert_eq!((first, &a), (b.peek_read(), &b));
     }
 
     #[test]

@@ -124,7 +124,14 @@ fn on_twi(ev: Event) {
         // Repeated START: the target closes the write and opens the read, as one combined
         // transaction (its PEC covers the write).
         Event::Stop { repeated: true } => bus.speculate(),
-        Event::Stop { repeated: false } | Event::ReadDone | Event::BusError => {
+        Event::ReadDone => {
+            // The read is over: the next one (speculative) is the same query's; no write
+            // closes here, so there is no E-stop to apply.
+            let first = t.reopen_read();
+            twi::set_read_ready(true);
+            twi::set_tx(first);
+        }
+        Event::Stop { repeated: false } | Event::BusError => {
             if ev == Event::BusError {
                 t.abandon();
             } else {
