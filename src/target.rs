@@ -607,12 +607,17 @@ impl Target {
     }
 
     /// [`Target::peek_read`] of a read that has served no byte yet, such as a board's
-    /// speculative read: the first byte of its response (or its PEC, for an empty one), for a
-    /// critical section (after [`Target::flip`]). Outside a read, and on a read that has
-    /// served bytes, it returns what [`Target::peek_read`] does.
+    /// speculative read: the first byte of its response (or its PEC, for an empty one), with
+    /// fewer checks, for a critical section (after [`Target::flip`]). On a read that has
+    /// served bytes it still returns the first one, not the next.
     #[inline(always)]
     pub fn peek_first(&self) -> u8 {
-        self.peek_read()
+        // Only an extension response can be empty: without `ext` every response has a first
+        // byte, and the check is left out.
+        if cfg!(feature = "ext") && self.read_start == self.read_end {
+            return self.read_pec.value();
+        }
+        self.served(self.read_start)
     }
 
     /// The next byte of the read, without advancing: an indexed load, cheap enough to answer
@@ -845,6 +850,7 @@ impl Target {
     /// Makes the staged snapshot the one reads serve (and the served one the next to stage).
     /// Call it while no read is open ([`Target::is_idle`], or a read that has served no byte
     /// yet: [`Target::peek_read`] then returns the new snapshot's first byte).
+    #[inline]
     pub fn flip(&mut self) {
         // Short (a board calls it with interrupts off): an open read's indices are relative to
         // the served snapshot and every response keeps its place, so only an extension

@@ -12,7 +12,7 @@
 //! `Target`; the main loop takes whole frames, runs the `Controller`, and installs a rendered
 //! snapshot of every response while the bus is idle. The main loop's critical sections are a
 //! few dozen cycles each: the snapshot is staged into the target's second buffer in parts of at
-//! most 4 bytes and switched in with one flip.
+//! most 2 bytes and switched in with one flip.
 #![no_std]
 #![no_main]
 #![feature(abi_avr_interrupt)]
@@ -81,7 +81,9 @@ impl Bus {
 
     #[inline(always)]
     fn quiet(&self) -> bool {
-        twi::read_ready() || self.target.is_idle()
+        // `|` of the two, not `||`: one test instead of materialising each bool (this runs
+        // with interrupts off, before the flip).
+        twi::read_ready() | self.target.is_idle()
     }
 }
 
@@ -175,8 +177,9 @@ fn bytes(r: &Responses) -> &[u8; SNAPSHOT] {
     unsafe { &*core::ptr::from_ref(r).cast::<[u8; SNAPSHOT]>() }
 }
 
-/// Bytes staged per critical section.
-const PART: usize = 4;
+/// Bytes staged per critical section: 2 keeps this critical section shorter than the others
+/// (with 4 it was the longest, and an SCL stretch behind it reached 98 cycles; with 2, 88–94).
+const PART: usize = 2;
 
 /// Copies `r` into the target's staging snapshot (`Target::staging`) [`PART`] bytes per
 /// critical section, reads going on from the current snapshot between them: a byte copy at an
@@ -205,13 +208,6 @@ fn stage(r: &Responses) {
     TARGET.with(|bus| bus.target.seal());
 }
 
-/// Responses equal but for the generation: `last` takes `r`'s generation, then the two are
-/// compared as bytes (one `memcmp` call; a field-by-field compare of a copy was ~400 B).
-fn same_content(r: &Responses, last: &mut Responses) -> bool {
-    last.generation = r.generation;
-    bytes(r) == bytes(last)
-}
-
 /// Installs `first` into the bus side and starts the TWI.
 #[inline(never)]
 fn start_bus(first: &Responses) {
@@ -236,8 +232,8 @@ fn main() -> ! {
     let ctl = unsafe { &mut *ctl };
     ctl.set_reset_cause(cause);
     ctl.apply(&mut board);
-    let mut last = ctl.render();
-    start_bus(&last);
+    start_bus(&ctl.render());
+
     // SAFETY: everything the interrupt uses is initialised.
     unsafe { avr_device::interrupt::enable() };
 
@@ -288,21 +284,19 @@ fn main() -> ! {
         if !ticked && !dirty {
             continue;
         }
-        dirty = publish(ctl, &mut last, dirty);
+        dirty = publish(ctl);
     }
 }
 
-/// Renders the responses and, when they differ from `last` (or `dirty`: something the
-/// snapshot does not show changed), installs them; returns whether an install is still owed
-/// (the bus was busy). Not inlined, like `start_bus`: the new snapshot lives in this function's
-/// stack frame, and the main loop's shrinks from 206 to 64 bytes.
+/// Renders the responses and installs them; returns whether the install is still owed (the
+/// bus was busy). Every pass that ticked or changed something renders and installs, without
+/// comparing with the last snapshot (a compare and a kept copy cost more flash than staging an
+/// unchanged one, which takes the main loop about 40 µs a millisecond). Not inlined, like
+/// `start_bus`: the new snapshot lives in this function's stack frame, not the main loop's.
 #[inline(never)]
-fn publish(ctl: &mut Controller<Fixed<Board328>>, last: &mut Responses, dirty: bool) -> bool {
+fn publish(ctl: &mut Controller<Fixed<Board328>>) -> bool {
     let r = ctl.render();
-    if !dirty && same_content(&r, last) {
-        return false;
-    }
-    // Staged into the target's other snapshot a part (≤ 4 bytes) per critical section, reads
+    // Staged into the target's other snapshot a part (≤ 2 bytes) per critical section, reads
     // going on from the current one between them; then switched in one short critical
     // section while no read is open.
     stage(&r);
@@ -317,9 +311,6 @@ fn publish(ctl: &mut Controller<Fixed<Board328>>, last: &mut Responses, dirty: b
         }
         true
     });
-    if done {
-        *last = r;
-    }
     !done
 }
 
