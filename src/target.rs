@@ -862,12 +862,13 @@ impl Target {
         }
         self.sealed = false;
         // An open read that has served bytes (not allowed) keeps its indices.
-        if cfg!(feature = "ext")
-            && self.read_query.is_extension()
+        // (The extension response is the only one that starts at `at::EXT`: one compare.)
+        #[cfg(feature = "ext")]
+        if self.read_start == at::EXT
             && self.phase == Phase::Reading
             && self.read_at == self.read_start
         {
-            self.aim_read();
+            self.read_end = at::EXT + self.ext_span().1;
         }
     }
 
