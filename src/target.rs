@@ -327,8 +327,6 @@ pub struct Target {
     rx: RawFrame,
     /// PEC of the write part so far (address byte included).
     write_pec: Pec,
-    /// This transaction had a write before its read.
-    combined: bool,
     selected: Query,
     read_query: Query,
     /// Index in the served snapshot of the read's next byte; one past `read_end` and on, 0x00 padding
@@ -383,7 +381,6 @@ impl Target {
                 len: 0,
             },
             write_pec: Pec::new(),
-            combined: false,
             selected: Query::Status,
             read_query: Query::Status,
             read_at: 0,
@@ -445,7 +442,10 @@ impl Target {
 
     /// Where `q`'s response is in the served snapshot: (offset from the snapshot's start,
     /// length, PEC excluded).
-    #[inline(always)]
+    ///
+    /// Not inlined: without `ext` its arms are constants, and LLVM makes two 21-byte lookup
+    /// tables of them (on AVR in SRAM), one pair per copy.
+    #[inline(never)]
     fn span(&self, q: Query) -> (u8, u8) {
         match q {
             // The status byte as reads see it: 0xEF's byte 0, which the target keeps current
@@ -522,20 +522,22 @@ impl Target {
     /// START or repeated START with our address.
     #[inline]
     pub fn start(&mut self, dir: Direction) {
-        match self.phase {
+        // A read after a write in the same transaction is a combined one: its PEC covers the
+        // write.
+        let combined = match self.phase {
             Phase::Idle => {
                 self.transaction = self.transaction.wrapping_add(1);
-                self.combined = false;
+                false
             }
             Phase::Writing => {
                 self.close_write();
-                self.combined = true;
+                true
             }
             Phase::Reading => {
                 self.close_read();
-                self.combined = false;
+                false
             }
-        }
+        };
         match dir {
             Direction::Write => self.begin_write(),
             Direction::Read => {
@@ -544,7 +546,7 @@ impl Target {
                 self.aim_read();
                 // A plain read's PEC starts with the read address byte (precomputed); a
                 // combined one's covers the write too.
-                self.read_pec = if self.combined {
+                self.read_pec = if combined {
                     self.write_pec.update(read_address(self.address))
                 } else {
                     self.address_pecs[1]
@@ -569,7 +571,6 @@ impl Target {
         if self.phase != Phase::Reading || self.read_at != self.read_start {
             return false;
         }
-        self.combined = false;
         self.begin_write();
         true
     }
@@ -589,7 +590,6 @@ impl Target {
         }
         self.close_read();
         self.transaction = self.transaction.wrapping_add(1);
-        self.combined = false;
         // `read_query` is still `selected` (no write came since the read opened), and its
         // response is where it was.
         self.read_at = self.read_start;
