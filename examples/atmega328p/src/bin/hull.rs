@@ -187,33 +187,29 @@ const PART: usize = 2;
 #[inline(never)]
 fn stage(r: &Responses) {
     let src = bytes(r);
-    let mut at = 0;
-    while at < SNAPSHOT {
-        let end = if at + PART < SNAPSHOT {
-            at + PART
-        } else {
-            SNAPSHOT
-        };
+    // 8-bit offsets (the snapshot is shorter than 256 bytes); the last part may be shorter.
+    let mut at = 0u8;
+    while (at as usize) < SNAPSHOT {
         TARGET.with(|bus| {
             let dst = bus.target.staging();
-            if let (Some(d), Some(s)) = (dst.get_mut(at..end), src.get(at..end)) {
-                for (d, s) in d.iter_mut().zip(s) {
+            for i in at..at + PART as u8 {
+                if let (Some(d), Some(s)) = (dst.get_mut(i as usize), src.get(i as usize)) {
                     *d = *s;
                 }
             }
         });
-        at = end;
+        at += PART as u8;
     }
     // The target's own bytes of the staged snapshot, so that the flip need not fill them in.
     TARGET.with(|bus| bus.target.seal());
 }
 
-/// Installs `first` into the bus side and starts the TWI.
+/// Installs the first snapshot (as every later one), then opens the speculative read and
+/// starts the TWI.
 #[inline(never)]
-fn start_bus(first: &Responses) {
-    stage(first);
+fn start_bus(ctl: &mut Controller<Fixed<Board328>>) {
+    publish(ctl);
     TARGET.with(|bus| {
-        bus.target.flip();
         bus.speculate();
         twi::init(CONFIG.address);
     });
@@ -232,7 +228,7 @@ fn main() -> ! {
     let ctl = unsafe { &mut *ctl };
     ctl.set_reset_cause(cause);
     ctl.apply(&mut board);
-    start_bus(&ctl.render());
+    start_bus(ctl);
 
     // SAFETY: everything the interrupt uses is initialised.
     unsafe { avr_device::interrupt::enable() };
