@@ -579,14 +579,12 @@ impl Target {
     /// for a board that opens the next read in advance (its speculative read) when the master
     /// NACKs the last byte: the same effect, with less work, since a read selects nothing: the
     /// new read is the same query's, from its first byte, its PEC from the read address byte
-    /// alone. Returns the new read's first byte ([`Target::peek_read`]). Outside a read it is
-    /// `stop` then `start(Direction::Read)`.
+    /// alone. Returns the new read's first byte ([`Target::peek_read`]). Outside a read it
+    /// does nothing and returns `None`: stop and start the read as usual then.
     #[inline]
-    pub fn reopen_read(&mut self) -> u8 {
+    pub fn reopen_read(&mut self) -> Option<u8> {
         if self.phase != Phase::Reading {
-            self.stop();
-            self.start(Direction::Read);
-            return self.peek_read();
+            return None;
         }
         self.close_read();
         self.transaction = self.transaction.wrapping_add(1);
@@ -594,7 +592,7 @@ impl Target {
         // response is where it was.
         self.read_at = self.read_start;
         self.read_pec = self.address_pecs[1];
-        self.peek_read()
+        Some(self.peek_read())
     }
 
     /// The master wrote `b`. Ignored outside a write.
@@ -1200,7 +1198,7 @@ mod tests {
                             t.read_byte();
                         }
                     }
-                    let first = a.reopen_read();
+                    let first = a.reopen_read().unwrap();
                     b.stop();
                     b.start(Direction::Read);
                     assert_eq!(first, b.peek_read(), "{q:?} {n} {combined}");
@@ -1218,10 +1216,8 @@ mod tests {
         b.start(Direction::Write);
         a.write(0xE1);
         b.write(0xE1);
-        let first = a.reopen_read();
-        b.stop();
-        b.start(Direction::Read);
-        assert_eq!((first, &a), (b.peek_read(), &b));
+        assert_eq!(a.reopen_read(), None);
+        assert_eq!(a, b, "nothing changed");
     }
 
     #[test]

@@ -126,14 +126,16 @@ fn on_twi(ev: Event) {
         // Repeated START: the target closes the write and opens the read, as one combined
         // transaction (its PEC covers the write).
         Event::Stop { repeated: true } => bus.speculate(),
-        Event::ReadDone => {
-            // The read is over: the next one (speculative) is the same query's; no write
-            // closes here, so there is no E-stop to apply.
-            let first = t.reopen_read();
-            twi::set_read_ready(true);
-            twi::set_tx(first);
-        }
-        Event::Stop { repeated: false } | Event::BusError => {
+        Event::Stop { repeated: false } | Event::ReadDone | Event::BusError => {
+            // At a read's end the next (speculative) read is the same query's, and no write
+            // closes, so there is no E-stop to apply. (Not in a read: as a STOP.)
+            if ev == Event::ReadDone {
+                if let Some(first) = t.reopen_read() {
+                    twi::set_read_ready(true);
+                    twi::set_tx(first);
+                    return;
+                }
+            }
             if ev == Event::BusError {
                 t.abandon();
             } else {
