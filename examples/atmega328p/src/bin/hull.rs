@@ -107,15 +107,12 @@ fn on_twi(ev: Event) {
         }
         Event::Received(b) => t.write(b),
         Event::StartRead => {
-            // A read not opened speculatively (rare): opened as a speculative one is, through
-            // the called copy (flash), which also applies the E-stop of a write it closes.
-            if !twi::read_ready() {
-                bus.speculate();
-            }
-            let t = &mut bus.target;
-            twi::set_read_ready(false);
-            t.advance_read();
-            twi::set_tx(t.peek_read());
+            // Own address + R with no read ready: does not happen (every transaction ends in
+            // an interrupt that opens the next read; 0xB0 needs a master role this slave never
+            // has). Should it, the byte the TWI just sent is stale, and the read is opened now,
+            // as a speculative one is (which also applies the E-stop of a write it closes): the
+            // master then gets the whole response after that byte.
+            bus.speculate();
         }
         Event::Sent => {
             // 0xB8, or the address of the speculative read (its start is done already). `tx` is
