@@ -28,6 +28,8 @@ use crate::time::{lateness, poll_schedule, Duration, Instant};
 use crate::wire::response::{self, AllSensors, Capabilities, FixType, Gps, Position, Version};
 #[cfg(feature = "ext")]
 use crate::wire::response::{CountersReport, GpsPrecise, Options, Telemetry, TelemetryFields};
+#[cfg(not(feature = "ext"))]
+use crate::wire::{self, WireScale};
 use crate::wire::{Command, DecodeError, ErrorCode, Light, LightMode, Status};
 #[cfg(feature = "ext")]
 use crate::wire::{Query, Setting};
@@ -318,6 +320,79 @@ impl<C: ConfigSource> Controller<C> {
 
     /// Decodes and obeys one received write, then drives the outputs (an E-stop acts at once).
     pub fn handle(&mut self, now: Instant, frame: &RawFrame, hw: &mut impl Hardware) -> Outcome {
+        #[cfg(not(feature = "ext"))]
+        let outcome = self.take_v1(now, frame);
+        #[cfg(feature = "ext")]
+        let outcome = self.take(now, frame);
+        self.apply(hw);
+        outcome
+    }
+
+    /// Protocol v1's [`Controller::take`], fused: the write checked as its code and data byte
+    /// ([`wire::check_v1`]) and obeyed from those ([`Controller::obey_v1`]), no [`Command`]
+    /// built and matched again (on AVR, where the outcome goes unused, ~700 B less flash).
+    /// The tests compare it with [`Controller::take`] on every write.
+    #[cfg(not(feature = "ext"))]
+    #[inline(always)]
+    fn take_v1(&mut self, now: Instant, frame: &RawFrame) -> Outcome {
+        let checked = wire::check_v1(self.config().address, frame.kept(), frame.len());
+        self.observe(now);
+        match checked {
+            Err(e) => {
+                self.latch_error(e.code());
+                Outcome::Rejected(e)
+            }
+            Ok((code, data)) => {
+                let obeyed = self.obey_v1(now, code, data);
+                let command = wire::v1_command(code, data, frame.is_empty());
+                if obeyed {
+                    Outcome::Done(command)
+                } else {
+                    Outcome::Ignored(command)
+                }
+            }
+        }
+    }
+
+    /// [`Controller::obey`] for a write [`wire::check_v1`] accepted: false when it is ignored
+    /// by rule.
+    #[cfg(not(feature = "ext"))]
+    #[inline(always)]
+    fn obey_v1(&mut self, now: Instant, code: u8, data: u8) -> bool {
+        match code {
+            // `FF 00`, `FF 01`: no actuator, they act in E-stop too.
+            0xFF if data == 0 => self.emergency_stop(now),
+            0xFF if self.battery.fault() => return false,
+            0xFF => self.estop = false,
+            // A probe, the read pointer, a query (the target selected its response): nothing.
+            0x00 | 0xE0..=0xFE => {}
+            // Every other code drives an actuator: ignored in E-stop.
+            _ if self.estop => return false,
+            0x30 => self.laser = data != 0,
+            0x31 => self.ir = data != 0,
+            0x32 if data == 0 => {}
+            0x32 => {
+                self.cannon.poll(now, self.cooldown());
+                return self.cannon.fire(now, data).is_ok();
+            }
+            0x40 | 0x41 => {
+                if let Some(mode) = LightMode::from_raw(data) {
+                    self.set_light(now, wire::light_of(code), mode);
+                }
+            }
+            // 0x10, 0x11, 0x20, 0x21.
+            _ => {
+                if let Some(w) = WireScale::new(data) {
+                    self.motion.set(wire::axis_of(code), w.to_percent());
+                }
+            }
+        }
+        true
+    }
+
+    /// Decodes and obeys one received write ([`Controller::handle`] but for the outputs).
+    #[cfg(any(feature = "ext", test))]
+    fn take(&mut self, now: Instant, frame: &RawFrame) -> Outcome {
         let decoded = frame.decode(self.config().address);
         #[cfg(feature = "ext")]
         let decoded = decoded.and_then(|f| {
@@ -330,7 +405,7 @@ impl<C: ConfigSource> Controller<C> {
             }
         });
         self.observe(now);
-        let outcome = match decoded {
+        match decoded {
             Err(e) => {
                 let i = e.code() as usize - 1;
                 self.count(|c| {
@@ -347,11 +422,10 @@ impl<C: ConfigSource> Controller<C> {
                 self.ext.link.frame(now);
                 self.obey(now, f.command)
             }
-        };
-        self.apply(hw);
-        outcome
+        }
     }
 
+    #[cfg(any(feature = "ext", test))]
     fn obey(&mut self, now: Instant, command: Command) -> Outcome {
         if self.estop && command.is_actuator() {
             self.count(|c| c.ignored_in_estop = c.ignored_in_estop.saturating_add(1));
@@ -939,9 +1013,7 @@ mod tests {
     use crate::hw::{BatteryAdc, GpsSource, Motors, Outputs, PositionSource, Watchdog};
     use crate::scale::AdcRaw;
     use crate::target::Direction;
-    #[cfg(feature = "ext")]
     use crate::wire::pec;
-    #[cfg(feature = "ext")]
     use std::vec;
     use std::vec::Vec;
 
@@ -1265,6 +1337,84 @@ mod tests {
             Controller::<Fixed<BadConst>>::fixed(ResetCause::PowerOn).err(),
             Some(ConfigError::RampStep)
         );
+    }
+
+    /// The fused protocol-v1 path (`take_v1`) against decode and obey (`take`): on every code,
+    /// with data bytes at and past each range's ends, at every length, PEC right and wrong,
+    /// from states where rules ignore commands (E-stop, a voltage fault, the cannon firing and
+    /// cooling down, a light blinking), the same outcome and the same controller afterwards.
+    #[test]
+    #[cfg(not(feature = "ext"))]
+    fn the_fused_v1_path_obeys_as_decode_and_obey() {
+        struct Low;
+        impl Motors for Low {
+            fn drive(&mut self, _: Motor, _: Duty) {}
+        }
+        impl Outputs for Low {
+            fn set(&mut self, _: Output, _: bool) {}
+        }
+        impl BatteryAdc for Low {
+            fn sample(&mut self) -> Option<AdcRaw> {
+                AdcRaw::new(100)
+            }
+        }
+        impl PositionSource for Low {}
+        impl GpsSource for Low {}
+        impl Watchdog for Low {
+            fn feed(&mut self) {}
+        }
+
+        let mut b = Board::default();
+        let mut fresh = Controller::new(Config::DEFAULT, ResetCause::PowerOn).unwrap();
+        fresh.tick(t(0), &mut b);
+        let with = |frames: &[&[u8]]| {
+            let mut c = fresh.clone();
+            for f in frames {
+                c.handle(t(1), &RawFrame::new(f), &mut Board::default());
+            }
+            c
+        };
+        let mut fault = Controller::new(Config::DEFAULT, ResetCause::Watchdog).unwrap();
+        fault.tick(t(0), &mut Low);
+        assert!(fault.battery.fault() && fault.estopped());
+        let states = [
+            (fresh.clone(), 1),
+            (with(&[&[0xFF, 0]]), 1),
+            (with(&[&[0xFF, 0], &[0xFF, 1]]), 1),
+            (fault, 1),
+            (with(&[&[0x32, 50]]), 2),
+            (with(&[&[0x32, 50]]), 100),
+            (with(&[&[0x40, 2], &[0x41, 1]]), 300),
+        ];
+        let mut frames: Vec<Vec<u8>> = vec![vec![]];
+        for code in 0..=u8::MAX {
+            frames.push(vec![code]);
+            frames.push(vec![code; 7]);
+            for data in [0, 1, 2, 3, 99, 100, 150, 200, 201, 255] {
+                frames.push(vec![code, data]);
+                let p = pec::of_write(0x08, &[code, data]);
+                frames.push(vec![code, data, p]);
+                frames.push(vec![code, data, p ^ 1]);
+                frames.push(vec![code, data, 0, pec::of_write(0x08, &[code, data, 0])]);
+            }
+        }
+        for (state, ms) in states {
+            for f in &frames {
+                let raw = RawFrame::new(f);
+                let (mut fused, mut reference) = (state.clone(), state.clone());
+                let now = t(ms);
+                assert_eq!(
+                    fused.take_v1(now, &raw),
+                    reference.take(now, &raw),
+                    "{f:02x?}"
+                );
+                assert_eq!(
+                    std::format!("{fused:?}"),
+                    std::format!("{reference:?}"),
+                    "{f:02x?}"
+                );
+            }
+        }
     }
 
     #[test]

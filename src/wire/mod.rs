@@ -652,7 +652,7 @@ impl ErrorCode {
 }
 
 /// Checks the optional PEC byte of a frame whose payload is `bytes[..payload]`.
-fn check_pec(address: u8, bytes: &[u8], payload: usize) -> Result<bool, DecodeError> {
+pub(crate) fn check_pec(address: u8, bytes: &[u8], payload: usize) -> Result<bool, DecodeError> {
     match bytes.get(payload) {
         None => Ok(false),
         Some(&received) => {
@@ -707,7 +707,7 @@ fn decode16(address: u8, code: u8, bytes: &[u8]) -> Option<Result<Frame, DecodeE
 /// The axis of a speed code: bit 0 is Move/Rotate (0) or Turn/Elevate (1), bit 4 the turret
 /// (0x1x) or the tracks (0x2x). Arithmetic, not a `match` on the code (a lookup table, which on
 /// AVR sits in SRAM).
-const fn axis_of(code: u8) -> Axis {
+pub(crate) const fn axis_of(code: u8) -> Axis {
     match (code & 1) | ((code >> 3) & 2) {
         0 => Axis::Move,
         1 => Axis::Turn,
@@ -802,16 +802,9 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
         0x30 => switch(Command::Laser)?,
         0x31 => switch(Command::Ir)?,
         0x32 => Command::Fire { pulse_ms: data },
-        0x40 | 0x41 => {
-            let light = if code & 1 == 0 {
-                Light::Front
-            } else {
-                Light::Rear
-            };
-            LightMode::from_raw(data)
-                .map(|m| Command::Light(light, m))
-                .ok_or(out_of_range)?
-        }
+        0x40 | 0x41 => LightMode::from_raw(data)
+            .map(|m| Command::Light(light_of(code), m))
+            .ok_or(out_of_range)?,
         0xFF => match data {
             0 => Command::EmergencyStop,
             1 => Command::Resume,
@@ -827,6 +820,90 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
         _ => return Err(DecodeError::UnknownCode(code)),
     };
     Ok(Frame { command, pec })
+}
+
+/// Checks a protocol-v1 write as [`decode`] does without the `ext` feature, but leaves it as its
+/// code and data byte: the controller of such a build obeys those directly, with no
+/// [`Command`] built and matched again (flash on AVR). `bytes` are the bytes kept of a write of
+/// `len` bytes (all of them when `len` ≤ [`MAX_FRAME`]; at least the first otherwise).
+///
+/// `Err` exactly when [`decode`] fails on the write (for an over-long one: as
+/// [`crate::target::RawFrame::decode`] does), with the same error. `Ok((code, data))` otherwise,
+/// with `data` 0 for a write without a data byte; the empty write (a probe) is `Ok((0, 0))`, as
+/// the read pointer `[0x00]` is. [`v1_command`] is the command [`decode`] makes of it.
+#[cfg(not(feature = "ext"))]
+pub(crate) fn check_v1(address: u8, bytes: &[u8], len: usize) -> Result<(u8, u8), DecodeError> {
+    let code = bytes.first().copied().unwrap_or(0);
+    let data = bytes.get(1).copied().unwrap_or(0);
+    let wrong_length = Err(DecodeError::WrongLength { code, len });
+    if code == 0x00 {
+        // The read pointer (or the probe): no data, no PEC.
+        return if len <= 1 { Ok((0, 0)) } else { wrong_length };
+    }
+    // The largest data byte the code takes (255: any), and whether it needs one. Ranges shared
+    // by the codes: one compare for all of them below.
+    let (max, needs_data) = if Query::accepted(code).is_some() {
+        // [q], [q, x] (x ignored, or a PEC: indistinguishable), [q, x, pec].
+        (u8::MAX, false)
+    } else {
+        match code {
+            0x10 | 0x11 | 0x20 | 0x21 => (200, true),
+            0x30 | 0x31 | 0xFF => (1, true),
+            0x32 => (u8::MAX, true),
+            0x40 | 0x41 => (2, true),
+            _ => return Err(DecodeError::UnknownCode(code)),
+        }
+    };
+    if len > 3 || len < 1 + needs_data as usize {
+        return wrong_length;
+    }
+    if len == 3 {
+        check_pec(address, bytes, 2)?;
+    }
+    if data > max {
+        return Err(DecodeError::OutOfRange {
+            code,
+            data: data as u16,
+        });
+    }
+    Ok((code, data))
+}
+
+/// The command [`decode`] makes of a write [`check_v1`] accepted as `(code, data)`; `probe`
+/// for the empty write.
+#[cfg(not(feature = "ext"))]
+pub(crate) fn v1_command(code: u8, data: u8, probe: bool) -> Command {
+    let on = data != 0;
+    match code {
+        0x00 if probe => Command::Probe,
+        0x00 => Command::ReadPointer,
+        0x10 | 0x11 | 0x20 | 0x21 => match WireScale::new(data) {
+            Some(w) => Command::Speed(axis_of(code), w.to_percent()),
+            None => Command::Probe,
+        },
+        0x30 => Command::Laser(on),
+        0x31 => Command::Ir(on),
+        0x32 => Command::Fire { pulse_ms: data },
+        0x40 | 0x41 => match LightMode::from_raw(data) {
+            Some(m) => Command::Light(light_of(code), m),
+            None => Command::Probe,
+        },
+        0xFF if on => Command::Resume,
+        0xFF => Command::EmergencyStop,
+        _ => match Query::accepted(code) {
+            Some(q) => Command::Select(q),
+            None => Command::Probe,
+        },
+    }
+}
+
+/// The light of a light code: bit 0 is front (0) or rear (1).
+pub(crate) const fn light_of(code: u8) -> Light {
+    if code & 1 == 0 {
+        Light::Front
+    } else {
+        Light::Rear
+    }
 }
 
 #[cfg(test)]
@@ -1058,6 +1135,42 @@ mod tests {
             for bytes in [&[c][..], &[c, 1], &[c, 1, 0], &[c, 0x10, 0x27, 0]] {
                 let unknown = decode(A, bytes) == Err(DecodeError::UnknownCode(c));
                 assert_eq!(unknown, !known, "{bytes:02x?}");
+            }
+        }
+    }
+
+    /// `check_v1` and `v1_command` against `decode` (through `RawFrame::decode`, which
+    /// handles over-long writes): the same command or the same error, on every write of up to
+    /// two bytes, every three-byte write with its PEC right and wrong, and longer ones.
+    #[test]
+    #[cfg(not(feature = "ext"))]
+    fn check_v1_agrees_with_decode() {
+        use crate::target::RawFrame;
+        #[track_caller]
+        fn same(bytes: &[u8]) {
+            let raw = RawFrame::new(bytes);
+            let fused = check_v1(A, raw.kept(), raw.len())
+                .map(|(code, data)| v1_command(code, data, bytes.is_empty()));
+            let reference = raw.decode(A).map(|f| f.command);
+            assert_eq!(fused, reference, "{bytes:02x?}");
+        }
+        same(&[]);
+        for code in 0..=u8::MAX {
+            same(&[code]);
+            for data in 0..=u8::MAX {
+                same(&[code, data]);
+                let p = pec::of_write(A, &[code, data]);
+                for last in [p, p ^ 1, p ^ 0x80, 0] {
+                    same(&[code, data, last]);
+                }
+            }
+            for data in [0, 1, 2, 3, 100, 200, 201, 255] {
+                let p = pec::of_write(A, &[code, data, 0]);
+                same(&[code, data, 0, p]);
+                same(&[code, data, 0, p, 0]);
+                same(&[code, data, 0, p, 0, 1]);
+                same(&[code; 255]);
+                same(&[code; 300]);
             }
         }
     }
