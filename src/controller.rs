@@ -335,7 +335,7 @@ impl<C: ConfigSource> Controller<C> {
     #[cfg(not(feature = "ext"))]
     #[inline(always)]
     fn take_v1(&mut self, now: Instant, frame: &RawFrame) -> Outcome {
-        let checked = wire::check_v1(self.config().address, frame.kept(), frame.len());
+        let checked = wire::check_v1(self.config().address, frame.kept(), frame.len() as u8);
         self.observe(now);
         match checked {
             Err(e) => {

@@ -825,40 +825,50 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
 /// Checks a protocol-v1 write as [`decode`] does without the `ext` feature, but leaves it as its
 /// code and data byte: the controller of such a build obeys those directly, with no
 /// [`Command`] built and matched again (flash on AVR). `bytes` are the bytes kept of a write of
-/// `len` bytes (all of them when `len` ≤ [`MAX_FRAME`]; at least the first otherwise).
+/// `len` bytes (all of them when `len` ≤ [`MAX_FRAME`]; at least the first otherwise; a
+/// [`crate::target::RawFrame`]'s length, which saturates at 255).
 ///
 /// `Err` exactly when [`decode`] fails on the write (for an over-long one: as
 /// [`crate::target::RawFrame::decode`] does), with the same error. `Ok((code, data))` otherwise,
 /// with `data` 0 for a write without a data byte; the empty write (a probe) is `Ok((0, 0))`, as
 /// the read pointer `[0x00]` is. [`v1_command`] is the command [`decode`] makes of it.
 #[cfg(not(feature = "ext"))]
-pub(crate) fn check_v1(address: u8, bytes: &[u8], len: usize) -> Result<(u8, u8), DecodeError> {
+pub(crate) fn check_v1(address: u8, bytes: &[u8], len: u8) -> Result<(u8, u8), DecodeError> {
     let code = bytes.first().copied().unwrap_or(0);
     let data = bytes.get(1).copied().unwrap_or(0);
-    let wrong_length = Err(DecodeError::WrongLength { code, len });
-    if code == 0x00 {
+    let wrong_length = Err(DecodeError::WrongLength {
+        code,
+        len: len as usize,
+    });
+    // The largest data byte the code takes (255: any), and its shortest write. Ranges shared by
+    // the codes: one compare for all of them below.
+    let (max, min_len) = match code {
         // The read pointer (or the probe): no data, no PEC.
-        return if len <= 1 { Ok((0, 0)) } else { wrong_length };
-    }
-    // The largest data byte the code takes (255: any), and whether it needs one. Ranges shared
-    // by the codes: one compare for all of them below.
-    let (max, needs_data) = if Query::accepted(code).is_some() {
-        // [q], [q, x] (x ignored, or a PEC: indistinguishable), [q, x, pec].
-        (u8::MAX, false)
-    } else {
-        match code {
-            0x10 | 0x11 | 0x20 | 0x21 => (200, true),
-            0x30 | 0x31 | 0xFF => (1, true),
-            0x32 => (u8::MAX, true),
-            0x40 | 0x41 => (2, true),
-            _ => return Err(DecodeError::UnknownCode(code)),
+        0x00 => {
+            return if len <= 1 { Ok((0, 0)) } else { wrong_length };
         }
+        // The queries of protocol v1 ([`Query::accepted`]): [q], [q, x] (x ignored, or a PEC:
+        // indistinguishable), [q, x, pec].
+        0xE0..=0xE3 | 0xEF | 0xF0 => (u8::MAX, 1),
+        0x10 | 0x11 | 0x20 | 0x21 => (200, 2),
+        0x30 | 0x31 | 0xFF => (1, 2),
+        0x32 => (u8::MAX, 2),
+        0x40 | 0x41 => (2, 2),
+        _ => return Err(DecodeError::UnknownCode(code)),
     };
-    if len > 3 || len < 1 + needs_data as usize {
+    if len > 3 || len < min_len {
         return wrong_length;
     }
-    if len == 3 {
-        check_pec(address, bytes, 2)?;
+    if let (3, Some(&received)) = (len, bytes.get(2)) {
+        // The PEC of [code, data] from the two bytes in hand, not over a slice, and a bit at a
+        // time (flash on AVR: the frame stays in registers, and no table lookups).
+        let expected = Pec::new()
+            .update(pec::write_address(address))
+            .update2_bitwise(code, data)
+            .value();
+        if !cfg!(fuzzing) && expected != received {
+            return Err(DecodeError::PecMismatch { expected, received });
+        }
     }
     if data > max {
         return Err(DecodeError::OutOfRange {
@@ -1149,7 +1159,7 @@ mod tests {
         #[track_caller]
         fn same(bytes: &[u8]) {
             let raw = RawFrame::new(bytes);
-            let fused = check_v1(A, raw.kept(), raw.len())
+            let fused = check_v1(A, raw.kept(), raw.len() as u8)
                 .map(|(code, data)| v1_command(code, data, bytes.is_empty()));
             let reference = raw.decode(A).map(|f| f.command);
             assert_eq!(fused, reference, "{bytes:02x?}");

@@ -48,6 +48,26 @@ impl Pec {
         Pec(crc)
     }
 
+    /// [`Pec::update`] of `first`, then of `second`, a bit at a time in one loop: sixteen
+    /// shifts and tests, no table lookups. Slower, and on AVR less code where that does not
+    /// matter (the main loop's check of a write: 18 B less than two table updates).
+    pub(crate) const fn update2_bitwise(self, first: u8, second: u8) -> Pec {
+        let mut crc = self.0 ^ first;
+        let mut i = 0u8;
+        while i < 16 {
+            if i == 8 {
+                crc ^= second;
+            }
+            crc = if crc & 0x80 != 0 {
+                (crc << 1) ^ POLY
+            } else {
+                crc << 1
+            };
+            i += 1;
+        }
+        Pec(crc)
+    }
+
     /// Feeds every byte of `bytes`.
     pub const fn update_all(self, bytes: &[u8]) -> Pec {
         let mut pec = self;
@@ -108,6 +128,10 @@ mod tests {
         for crc in 0..=255u8 {
             for byte in [0u8, 1, 0x55, 0x80, 0xAA, 0xFF, crc] {
                 assert_eq!(Pec(crc).update(byte).value(), bitwise(crc, byte));
+                assert_eq!(
+                    Pec(crc).update2_bitwise(byte, crc ^ 0x5A).value(),
+                    bitwise(bitwise(crc, byte), crc ^ 0x5A)
+                );
             }
         }
     }
