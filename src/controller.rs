@@ -683,11 +683,16 @@ impl<C: ConfigSource> Controller<C> {
 
     /// The status byte (spec §5, PROTOCOL.md §4).
     pub fn status(&self) -> Status {
-        let mut s = self.status_active();
+        self.latched(self.status_active())
+    }
+
+    /// `active` ([`Controller::status_active`]) with the latched error.
+    fn latched(&self, active: Status) -> Status {
         if self.error_latched {
-            s |= Status::ERROR_STATE;
+            active | Status::ERROR_STATE
+        } else {
+            active
         }
-        s
     }
 
     /// 0xE0's content.
@@ -704,7 +709,9 @@ impl<C: ConfigSource> Controller<C> {
     pub fn render(&mut self) -> Responses {
         self.generation = self.generation.wrapping_add(1);
         let battery = self.battery();
-        let status = self.status();
+        // The status byte without its latched error computed once (a second call is flash).
+        let status_cleared = self.status_active();
+        let status = self.latched(status_cleared);
         let speed = |m| self.motion.speed(m).get();
         let all = AllSensors {
             status,
@@ -731,7 +738,7 @@ impl<C: ConfigSource> Controller<C> {
             generation: self.generation,
             error_epoch: self.error_epoch,
             status,
-            status_cleared: self.status_active(),
+            status_cleared,
             battery: battery.encode(),
             position: self.position.encode(),
             cannon: self.cannon_ready() as u8,
