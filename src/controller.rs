@@ -698,9 +698,17 @@ impl<C: ConfigSource> Controller<C> {
     /// 0xE0's content.
     pub fn battery(&self) -> response::Battery {
         response::Battery {
+            relay: self.relay(),
+            ..self.battery_unrelayed()
+        }
+    }
+
+    /// [`Controller::battery`] but for the relay, which is `false`.
+    fn battery_unrelayed(&self) -> response::Battery {
+        response::Battery {
             centivolts: self.battery.filtered_cv().unwrap_or(0),
             kind: self.config().battery_type,
-            relay: self.relay(),
+            relay: false,
             status: self.battery.status(self.config()),
         }
     }
@@ -708,10 +716,14 @@ impl<C: ConfigSource> Controller<C> {
     /// Renders every response from the state now, as a new snapshot generation.
     pub fn render(&mut self) -> Responses {
         self.generation = self.generation.wrapping_add(1);
-        let battery = self.battery();
-        // The status byte without its latched error computed once (a second call is flash).
+        // The status byte without its latched error computed once (a second call is flash),
+        // and the relay and the cannon taken from it, not computed again.
         let status_cleared = self.status_active();
         let status = self.latched(status_cleared);
+        let battery = response::Battery {
+            relay: status_cleared.contains(Status::BATTERY_RELAY),
+            ..self.battery_unrelayed()
+        };
         let speed = |m| self.motion.speed(m).get();
         let all = AllSensors {
             status,
@@ -741,7 +753,7 @@ impl<C: ConfigSource> Controller<C> {
             status_cleared,
             battery: battery.encode(),
             position: self.position.encode(),
-            cannon: self.cannon_ready() as u8,
+            cannon: status_cleared.contains(Status::CANNON_READY) as u8,
             gps: self.gps.encode(),
             all_sensors: all.encode(),
             #[cfg(feature = "ext")]
