@@ -29,7 +29,7 @@ use crate::wire::response::{self, AllSensors, Capabilities, FixType, Gps, Positi
 #[cfg(feature = "ext")]
 use crate::wire::response::{CountersReport, GpsPrecise, Options, Telemetry, TelemetryFields};
 #[cfg(not(feature = "ext"))]
-use crate::wire::{self, WireScale};
+use crate::wire::{self, Axis, WireScale};
 use crate::wire::{Command, DecodeError, ErrorCode, Light, LightMode, Status};
 #[cfg(feature = "ext")]
 use crate::wire::{Query, Setting};
@@ -383,7 +383,13 @@ impl<C: ConfigSource> Controller<C> {
             // 0x10, 0x11, 0x20, 0x21.
             _ => {
                 if let Some(w) = WireScale::new(data) {
-                    self.motion.set(wire::axis_of(code), w.to_percent());
+                    let axis = match code {
+                        0x20 => Axis::Move,
+                        0x21 => Axis::Turn,
+                        0x10 => Axis::Rotate,
+                        _ => Axis::Elevate,
+                    };
+                    self.motion.set(axis, w.to_percent());
                 }
             }
         }
@@ -496,7 +502,7 @@ impl<C: ConfigSource> Controller<C> {
         self.lights[light as usize] = mode;
         if mode == LightMode::Blink {
             self.blinker.start(now, self.blink_half());
-        } else if !self.lights.contains(&LightMode::Blink) {
+        } else if !matches!(self.lights, [LightMode::Blink, _] | [_, LightMode::Blink]) {
             self.blinker.stop();
         }
     }
@@ -531,6 +537,7 @@ impl<C: ConfigSource> Controller<C> {
         self.count(|c| c.link_losses = c.link_losses.saturating_add(1));
     }
 
+    #[inline(never)]
     fn observe(&mut self, now: Instant) {
         self.started.get_or_insert(now);
         self.now = now;
