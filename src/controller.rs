@@ -338,8 +338,8 @@ impl<C: ConfigSource> Controller<C> {
         let checked = wire::check_v1(self.config().address, frame.kept(), frame.len() as u8);
         self.observe(now);
         match checked {
-            Err(e) => {
-                self.latch_error(e.code());
+            Err((error, e)) => {
+                self.latch_error(error);
                 Outcome::Rejected(e)
             }
             Ok((code, data)) => {

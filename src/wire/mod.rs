@@ -829,17 +829,25 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
 /// [`crate::target::RawFrame`]'s length, which saturates at 255).
 ///
 /// `Err` exactly when [`decode`] fails on the write (for an over-long one: as
-/// [`crate::target::RawFrame::decode`] does), with the same error. `Ok((code, data))` otherwise,
+/// [`crate::target::RawFrame::decode`] does), with the same error and its
+/// [`DecodeError::code`] (a constant where the error is made: no lookup table). `Ok((code, data))` otherwise,
 /// with `data` 0 for a write without a data byte; the empty write (a probe) is `Ok((0, 0))`, as
 /// the read pointer `[0x00]` is. [`v1_command`] is the command [`decode`] makes of it.
 #[cfg(not(feature = "ext"))]
-pub(crate) fn check_v1(address: u8, bytes: &[u8], len: u8) -> Result<(u8, u8), DecodeError> {
+pub(crate) fn check_v1(
+    address: u8,
+    bytes: &[u8],
+    len: u8,
+) -> Result<(u8, u8), (ErrorCode, DecodeError)> {
     let code = bytes.first().copied().unwrap_or(0);
     let data = bytes.get(1).copied().unwrap_or(0);
-    let wrong_length = Err(DecodeError::WrongLength {
-        code,
-        len: len as usize,
-    });
+    let wrong_length = Err((
+        ErrorCode::WrongLength,
+        DecodeError::WrongLength {
+            code,
+            len: len as usize,
+        },
+    ));
     // The largest data byte the code takes (255: any), and its shortest write. Ranges shared by
     // the codes: one compare for all of them below.
     let (max, min_len) = match code {
@@ -854,7 +862,7 @@ pub(crate) fn check_v1(address: u8, bytes: &[u8], len: u8) -> Result<(u8, u8), D
         0x30 | 0x31 | 0xFF => (1, 2),
         0x32 => (u8::MAX, 2),
         0x40 | 0x41 => (2, 2),
-        _ => return Err(DecodeError::UnknownCode(code)),
+        _ => return Err((ErrorCode::UnknownCode, DecodeError::UnknownCode(code))),
     };
     if len > 3 || len < min_len {
         return wrong_length;
@@ -867,14 +875,20 @@ pub(crate) fn check_v1(address: u8, bytes: &[u8], len: u8) -> Result<(u8, u8), D
             .update2_bitwise(code, data)
             .value();
         if !cfg!(fuzzing) && expected != received {
-            return Err(DecodeError::PecMismatch { expected, received });
+            return Err((
+                ErrorCode::PecMismatch,
+                DecodeError::PecMismatch { expected, received },
+            ));
         }
     }
     if data > max {
-        return Err(DecodeError::OutOfRange {
-            code,
-            data: data as u16,
-        });
+        return Err((
+            ErrorCode::OutOfRange,
+            DecodeError::OutOfRange {
+                code,
+                data: data as u16,
+            },
+        ));
     }
     Ok((code, data))
 }
@@ -1159,8 +1173,13 @@ mod tests {
         #[track_caller]
         fn same(bytes: &[u8]) {
             let raw = RawFrame::new(bytes);
-            let fused = check_v1(A, raw.kept(), raw.len() as u8)
-                .map(|(code, data)| v1_command(code, data, bytes.is_empty()));
+            let checked = check_v1(A, raw.kept(), raw.len() as u8);
+            if let Err((code, e)) = checked {
+                assert_eq!(code, e.code(), "{bytes:02x?}");
+            }
+            let fused = checked
+                .map(|(code, data)| v1_command(code, data, bytes.is_empty()))
+                .map_err(|(_, e)| e);
             let reference = raw.decode(A).map(|f| f.command);
             assert_eq!(fused, reference, "{bytes:02x?}");
         }
