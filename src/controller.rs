@@ -846,10 +846,12 @@ impl<C: ConfigSource> Controller<C> {
 
     /// Every output's level now.
     pub fn outputs(&self) -> OutputLevels {
+        // The blink phase read once for both lights.
+        let blink = self.blinker.is_on();
         let light = |i: usize| match self.lights[i] {
             LightMode::Off => false,
             LightMode::On => true,
-            LightMode::Blink => self.blinker.is_on(),
+            LightMode::Blink => blink,
         };
         OutputLevels {
             duty: self.duty,
