@@ -312,6 +312,8 @@ impl<C: ConfigSource> Controller<C> {
         false
     }
 
+    // One called copy for every place that latches an error (flash).
+    #[inline(never)]
     fn latch_error(&mut self, code: ErrorCode) {
         self.error_latched = true;
         self.error_epoch = self.error_epoch.wrapping_add(1);
@@ -359,15 +361,27 @@ impl<C: ConfigSource> Controller<C> {
     #[cfg(not(feature = "ext"))]
     #[inline(always)]
     fn obey_v1(&mut self, now: Instant, code: u8, data: u8) -> bool {
+        // `FF 00`, `FF 01`: no actuator, they act in E-stop too.
+        if code == 0xFF {
+            if data == 0 {
+                self.emergency_stop(now);
+            } else if self.battery.fault() {
+                return false;
+            } else {
+                self.estop = false;
+            }
+            return true;
+        }
+        // Of the codes `check_v1` accepts, those in 0x10..=0x41 drive an actuator (ignored in
+        // E-stop); the others, a probe, the read pointer and the queries (the target selected
+        // the response), do nothing.
+        if !(0x10..=0x41).contains(&code) {
+            return true;
+        }
+        if self.estop {
+            return false;
+        }
         match code {
-            // `FF 00`, `FF 01`: no actuator, they act in E-stop too.
-            0xFF if data == 0 => self.emergency_stop(now),
-            0xFF if self.battery.fault() => return false,
-            0xFF => self.estop = false,
-            // A probe, the read pointer, a query (the target selected its response): nothing.
-            0x00 | 0xE0..=0xFE => {}
-            // Every other code drives an actuator: ignored in E-stop.
-            _ if self.estop => return false,
             0x30 => self.laser = data != 0,
             0x31 => self.ir = data != 0,
             0x32 if data == 0 => {}
