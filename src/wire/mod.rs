@@ -848,22 +848,23 @@ pub(crate) fn check_v1(
             len: len as usize,
         },
     ));
-    // The largest data byte the code takes (255: any), and its shortest write. Ranges shared by
-    // the codes: one compare for all of them below.
-    let (max, min_len) = match code {
+    // The largest data byte the code takes (255: any; a query's is ignored or its PEC). Ranges
+    // shared by the codes: one compare for all of them below.
+    let max = match code {
         // The read pointer (or the probe): no data, no PEC.
         0x00 => {
             return if len <= 1 { Ok((0, 0)) } else { wrong_length };
         }
         // The queries of protocol v1 ([`Query::accepted`]): [q], [q, x] (x ignored, or a PEC:
-        // indistinguishable), [q, x, pec].
-        0xE0..=0xE3 | 0xEF | 0xF0 => (u8::MAX, 1),
-        0x10 | 0x11 | 0x20 | 0x21 => (200, 2),
-        0x30 | 0x31 | 0xFF => (1, 2),
-        0x32 => (u8::MAX, 2),
-        0x40 | 0x41 => (2, 2),
+        // indistinguishable), [q, x, pec]; and the fire pulse, any length.
+        0xE0..=0xE3 | 0xEF | 0xF0 | 0x32 => u8::MAX,
+        0x10 | 0x11 | 0x20 | 0x21 => 200,
+        0x30 | 0x31 | 0xFF => 1,
+        0x40 | 0x41 => 2,
         _ => return Err((ErrorCode::UnknownCode, DecodeError::UnknownCode(code))),
     };
+    // Queries (0xE0..=0xFE here) take their code alone, everything else a data byte.
+    let min_len = if code.wrapping_add(1) > 0xE0 { 1 } else { 2 };
     if len > 3 || len < min_len {
         return wrong_length;
     }
