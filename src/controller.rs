@@ -330,10 +330,11 @@ impl<C: ConfigSource> Controller<C> {
         outcome
     }
 
-    /// Protocol v1's [`Controller::take`], fused: the write checked as its code and data byte
+    /// Protocol v1's `Controller::take`, fused: the write checked as its code and data byte
     /// ([`wire::check_v1`]) and obeyed from those ([`Controller::obey_v1`]), no [`Command`]
-    /// built and matched again (on AVR, where the outcome goes unused, ~700 B less flash).
-    /// The tests compare it with [`Controller::take`] on every write.
+    /// built and matched again (on AVR, where the outcome goes unused and this is inlined into
+    /// the main loop, 360 B less flash than `wire::decode` and `obey`).
+    /// The tests compare it with `Controller::take` on every write.
     #[cfg(not(feature = "ext"))]
     #[inline(always)]
     fn take_v1(&mut self, now: Instant, frame: &RawFrame) -> Outcome {
@@ -356,7 +357,7 @@ impl<C: ConfigSource> Controller<C> {
         }
     }
 
-    /// [`Controller::obey`] for a write [`wire::check_v1`] accepted: false when it is ignored
+    /// `Controller::obey` for a write [`wire::check_v1`] accepted: false when it is ignored
     /// by rule.
     #[cfg(not(feature = "ext"))]
     #[inline(always)]
@@ -551,6 +552,8 @@ impl<C: ConfigSource> Controller<C> {
         self.count(|c| c.link_losses = c.link_losses.saturating_add(1));
     }
 
+    /// Notes the time of a frame or tick. Not inlined: one called copy for `handle` and `tick`
+    /// (flash).
     #[inline(never)]
     fn observe(&mut self, now: Instant) {
         self.started.get_or_insert(now);
