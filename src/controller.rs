@@ -28,6 +28,8 @@ use crate::time::{lateness, poll_schedule, Duration, Instant};
 use crate::wire::response::{self, AllSensors, Capabilities, FixType, Gps, Position, Version};
 #[cfg(feature = "ext")]
 use crate::wire::response::{CountersReport, GpsPrecise, Options, Telemetry, TelemetryFields};
+#[cfg(not(feature = "ext"))]
+use crate::wire::{self, Axis, WireScale};
 use crate::wire::{Command, DecodeError, ErrorCode, Light, LightMode, Status};
 #[cfg(feature = "ext")]
 use crate::wire::{Query, Setting};
@@ -310,6 +312,8 @@ impl<C: ConfigSource> Controller<C> {
         false
     }
 
+    // One called copy for every place that latches an error (flash).
+    #[inline(never)]
     fn latch_error(&mut self, code: ErrorCode) {
         self.error_latched = true;
         self.error_epoch = self.error_epoch.wrapping_add(1);
@@ -318,6 +322,98 @@ impl<C: ConfigSource> Controller<C> {
 
     /// Decodes and obeys one received write, then drives the outputs (an E-stop acts at once).
     pub fn handle(&mut self, now: Instant, frame: &RawFrame, hw: &mut impl Hardware) -> Outcome {
+        #[cfg(not(feature = "ext"))]
+        let outcome = self.take_v1(now, frame);
+        #[cfg(feature = "ext")]
+        let outcome = self.take(now, frame);
+        self.apply(hw);
+        outcome
+    }
+
+    /// Protocol v1's `Controller::take`, fused: the write checked as its code and data byte
+    /// ([`wire::check_v1`]) and obeyed from those ([`Controller::obey_v1`]), no [`Command`]
+    /// built and matched again (on AVR, where the outcome goes unused and this is inlined into
+    /// the main loop, 360 B less flash than `wire::decode` and `obey`).
+    /// The tests compare it with `Controller::take` on every write.
+    #[cfg(not(feature = "ext"))]
+    #[inline(always)]
+    fn take_v1(&mut self, now: Instant, frame: &RawFrame) -> Outcome {
+        let checked = wire::check_v1(self.config().address, frame.kept(), frame.len() as u8);
+        self.observe(now);
+        match checked {
+            Err((error, e)) => {
+                self.latch_error(error);
+                Outcome::Rejected(e)
+            }
+            Ok((code, data)) => {
+                let obeyed = self.obey_v1(now, code, data);
+                let command = wire::v1_command(code, data, frame.is_empty());
+                if obeyed {
+                    Outcome::Done(command)
+                } else {
+                    Outcome::Ignored(command)
+                }
+            }
+        }
+    }
+
+    /// `Controller::obey` for a write [`wire::check_v1`] accepted: false when it is ignored
+    /// by rule.
+    #[cfg(not(feature = "ext"))]
+    #[inline(always)]
+    fn obey_v1(&mut self, now: Instant, code: u8, data: u8) -> bool {
+        // `FF 00`, `FF 01`: no actuator, they act in E-stop too.
+        if code == 0xFF {
+            if data == 0 {
+                self.emergency_stop(now);
+            } else if self.battery.fault() {
+                return false;
+            } else {
+                self.estop = false;
+            }
+            return true;
+        }
+        // Of the codes `check_v1` accepts, those in 0x10..=0x41 drive an actuator (ignored in
+        // E-stop); the others, a probe, the read pointer and the queries (the target selected
+        // the response), do nothing.
+        if !(0x10..=0x41).contains(&code) {
+            return true;
+        }
+        if self.estop {
+            return false;
+        }
+        match code {
+            0x30 => self.laser = data != 0,
+            0x31 => self.ir = data != 0,
+            0x32 if data == 0 => {}
+            0x32 => {
+                self.cannon.poll(now, self.cooldown());
+                return self.cannon.fire(now, data).is_ok();
+            }
+            0x40 | 0x41 => {
+                if let Some(mode) = LightMode::from_raw(data) {
+                    self.set_light(now, wire::light_of(code), mode);
+                }
+            }
+            // 0x10, 0x11, 0x20, 0x21.
+            _ => {
+                if let Some(w) = WireScale::new(data) {
+                    let axis = match code {
+                        0x20 => Axis::Move,
+                        0x21 => Axis::Turn,
+                        0x10 => Axis::Rotate,
+                        _ => Axis::Elevate,
+                    };
+                    self.motion.set(axis, w.to_percent());
+                }
+            }
+        }
+        true
+    }
+
+    /// Decodes and obeys one received write ([`Controller::handle`] but for the outputs).
+    #[cfg(any(feature = "ext", test))]
+    fn take(&mut self, now: Instant, frame: &RawFrame) -> Outcome {
         let decoded = frame.decode(self.config().address);
         #[cfg(feature = "ext")]
         let decoded = decoded.and_then(|f| {
@@ -330,7 +426,7 @@ impl<C: ConfigSource> Controller<C> {
             }
         });
         self.observe(now);
-        let outcome = match decoded {
+        match decoded {
             Err(e) => {
                 let i = e.code() as usize - 1;
                 self.count(|c| {
@@ -347,11 +443,10 @@ impl<C: ConfigSource> Controller<C> {
                 self.ext.link.frame(now);
                 self.obey(now, f.command)
             }
-        };
-        self.apply(hw);
-        outcome
+        }
     }
 
+    #[cfg(any(feature = "ext", test))]
     fn obey(&mut self, now: Instant, command: Command) -> Outcome {
         if self.estop && command.is_actuator() {
             self.count(|c| c.ignored_in_estop = c.ignored_in_estop.saturating_add(1));
@@ -422,7 +517,7 @@ impl<C: ConfigSource> Controller<C> {
         self.lights[light as usize] = mode;
         if mode == LightMode::Blink {
             self.blinker.start(now, self.blink_half());
-        } else if !self.lights.contains(&LightMode::Blink) {
+        } else if !matches!(self.lights, [LightMode::Blink, _] | [_, LightMode::Blink]) {
             self.blinker.stop();
         }
     }
@@ -457,6 +552,9 @@ impl<C: ConfigSource> Controller<C> {
         self.count(|c| c.link_losses = c.link_losses.saturating_add(1));
     }
 
+    /// Notes the time of a frame or tick. Not inlined: one called copy for `handle` and `tick`
+    /// (flash).
+    #[inline(never)]
     fn observe(&mut self, now: Instant) {
         self.started.get_or_insert(now);
         self.now = now;
@@ -609,19 +707,32 @@ impl<C: ConfigSource> Controller<C> {
 
     /// The status byte (spec §5, PROTOCOL.md §4).
     pub fn status(&self) -> Status {
-        let mut s = self.status_active();
+        self.latched(self.status_active())
+    }
+
+    /// `active` ([`Controller::status_active`]) with the latched error.
+    fn latched(&self, active: Status) -> Status {
         if self.error_latched {
-            s |= Status::ERROR_STATE;
+            active | Status::ERROR_STATE
+        } else {
+            active
         }
-        s
     }
 
     /// 0xE0's content.
     pub fn battery(&self) -> response::Battery {
         response::Battery {
+            relay: self.relay(),
+            ..self.battery_unrelayed()
+        }
+    }
+
+    /// [`Controller::battery`] but for the relay, which is `false`.
+    fn battery_unrelayed(&self) -> response::Battery {
+        response::Battery {
             centivolts: self.battery.filtered_cv().unwrap_or(0),
             kind: self.config().battery_type,
-            relay: self.relay(),
+            relay: false,
             status: self.battery.status(self.config()),
         }
     }
@@ -629,8 +740,14 @@ impl<C: ConfigSource> Controller<C> {
     /// Renders every response from the state now, as a new snapshot generation.
     pub fn render(&mut self) -> Responses {
         self.generation = self.generation.wrapping_add(1);
-        let battery = self.battery();
-        let status = self.status();
+        // The status byte without its latched error computed once (a second call is flash),
+        // and the relay and the cannon taken from it, not computed again.
+        let status_cleared = self.status_active();
+        let status = self.latched(status_cleared);
+        let battery = response::Battery {
+            relay: status_cleared.contains(Status::BATTERY_RELAY),
+            ..self.battery_unrelayed()
+        };
         let speed = |m| self.motion.speed(m).get();
         let all = AllSensors {
             status,
@@ -657,10 +774,10 @@ impl<C: ConfigSource> Controller<C> {
             generation: self.generation,
             error_epoch: self.error_epoch,
             status,
-            status_cleared: self.status_active(),
+            status_cleared,
             battery: battery.encode(),
             position: self.position.encode(),
-            cannon: self.cannon_ready() as u8,
+            cannon: status_cleared.contains(Status::CANNON_READY) as u8,
             gps: self.gps.encode(),
             all_sensors: all.encode(),
             #[cfg(feature = "ext")]
@@ -746,10 +863,12 @@ impl<C: ConfigSource> Controller<C> {
 
     /// Every output's level now.
     pub fn outputs(&self) -> OutputLevels {
+        // The blink phase read once for both lights.
+        let blink = self.blinker.is_on();
         let light = |i: usize| match self.lights[i] {
             LightMode::Off => false,
             LightMode::On => true,
-            LightMode::Blink => self.blinker.is_on(),
+            LightMode::Blink => blink,
         };
         OutputLevels {
             duty: self.duty,
@@ -939,9 +1058,7 @@ mod tests {
     use crate::hw::{BatteryAdc, GpsSource, Motors, Outputs, PositionSource, Watchdog};
     use crate::scale::AdcRaw;
     use crate::target::Direction;
-    #[cfg(feature = "ext")]
     use crate::wire::pec;
-    #[cfg(feature = "ext")]
     use std::vec;
     use std::vec::Vec;
 
@@ -1265,6 +1382,84 @@ mod tests {
             Controller::<Fixed<BadConst>>::fixed(ResetCause::PowerOn).err(),
             Some(ConfigError::RampStep)
         );
+    }
+
+    /// The fused protocol-v1 path (`take_v1`) against decode and obey (`take`): on every code,
+    /// with data bytes at and past each range's ends, at every length, PEC right and wrong,
+    /// from states where rules ignore commands (E-stop, a voltage fault, the cannon firing and
+    /// cooling down, a light blinking), the same outcome and the same controller afterwards.
+    #[test]
+    #[cfg(not(feature = "ext"))]
+    fn the_fused_v1_path_obeys_as_decode_and_obey() {
+        struct Low;
+        impl Motors for Low {
+            fn drive(&mut self, _: Motor, _: Duty) {}
+        }
+        impl Outputs for Low {
+            fn set(&mut self, _: Output, _: bool) {}
+        }
+        impl BatteryAdc for Low {
+            fn sample(&mut self) -> Option<AdcRaw> {
+                AdcRaw::new(100)
+            }
+        }
+        impl PositionSource for Low {}
+        impl GpsSource for Low {}
+        impl Watchdog for Low {
+            fn feed(&mut self) {}
+        }
+
+        let mut b = Board::default();
+        let mut fresh = Controller::new(Config::DEFAULT, ResetCause::PowerOn).unwrap();
+        fresh.tick(t(0), &mut b);
+        let with = |frames: &[&[u8]]| {
+            let mut c = fresh.clone();
+            for f in frames {
+                c.handle(t(1), &RawFrame::new(f), &mut Board::default());
+            }
+            c
+        };
+        let mut fault = Controller::new(Config::DEFAULT, ResetCause::Watchdog).unwrap();
+        fault.tick(t(0), &mut Low);
+        assert!(fault.battery.fault() && fault.estopped());
+        let states = [
+            (fresh.clone(), 1),
+            (with(&[&[0xFF, 0]]), 1),
+            (with(&[&[0xFF, 0], &[0xFF, 1]]), 1),
+            (fault, 1),
+            (with(&[&[0x32, 50]]), 2),
+            (with(&[&[0x32, 50]]), 100),
+            (with(&[&[0x40, 2], &[0x41, 1]]), 300),
+        ];
+        let mut frames: Vec<Vec<u8>> = vec![vec![]];
+        for code in 0..=u8::MAX {
+            frames.push(vec![code]);
+            frames.push(vec![code; 7]);
+            for data in [0, 1, 2, 3, 99, 100, 150, 200, 201, 255] {
+                frames.push(vec![code, data]);
+                let p = pec::of_write(0x08, &[code, data]);
+                frames.push(vec![code, data, p]);
+                frames.push(vec![code, data, p ^ 1]);
+                frames.push(vec![code, data, 0, pec::of_write(0x08, &[code, data, 0])]);
+            }
+        }
+        for (state, ms) in states {
+            for f in &frames {
+                let raw = RawFrame::new(f);
+                let (mut fused, mut reference) = (state.clone(), state.clone());
+                let now = t(ms);
+                assert_eq!(
+                    fused.take_v1(now, &raw),
+                    reference.take(now, &raw),
+                    "{f:02x?}"
+                );
+                assert_eq!(
+                    std::format!("{fused:?}"),
+                    std::format!("{reference:?}"),
+                    "{f:02x?}"
+                );
+            }
+        }
     }
 
     #[test]
