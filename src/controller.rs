@@ -138,7 +138,6 @@ pub struct Controller<C = Config> {
     /// it read had seen every one of them.
     error_epoch: u8,
     last_error: ErrorCode,
-    generation: u8,
     reset_cause: ResetCause,
     #[cfg(feature = "ext")]
     ext: Extensions,
@@ -229,7 +228,6 @@ impl<C: ConfigSource> Controller<C> {
             } else {
                 ErrorCode::None
             },
-            generation: 0,
             reset_cause,
             #[cfg(feature = "ext")]
             ext: Extensions {
@@ -737,9 +735,8 @@ impl<C: ConfigSource> Controller<C> {
         }
     }
 
-    /// Renders every response from the state now, as a new snapshot generation.
-    pub fn render(&mut self) -> Responses {
-        self.generation = self.generation.wrapping_add(1);
+    /// Renders every response from the state now: a new snapshot.
+    pub fn render(&self) -> Responses {
         // The status byte without its latched error computed once (a second call is flash),
         // and the relay and the cannon taken from it, not computed again.
         let status_cleared = self.status_active();
@@ -771,7 +768,6 @@ impl<C: ConfigSource> Controller<C> {
             None => 0,
         };
         Responses {
-            generation: self.generation,
             error_epoch: self.error_epoch,
             status,
             status_cleared,
@@ -964,7 +960,7 @@ pub struct Hull<H> {
 impl<H: Hardware> Hull<H> {
     /// Every output off; the first [`Hull::tick`] takes the first battery sample.
     pub fn new(config: Config, reset_cause: ResetCause, mut hw: H) -> Result<Hull<H>, ConfigError> {
-        let mut controller = Controller::new(config, reset_cause)?;
+        let controller = Controller::new(config, reset_cause)?;
         controller.apply(&mut hw);
         let target = Target::new(config.address, controller.render());
         Ok(Hull {

@@ -132,8 +132,6 @@ impl RawFrame {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[repr(C)]
 pub struct Responses {
-    /// Generation of this snapshot (wrapping; informational).
-    pub generation: u8,
     /// How many errors had latched when this snapshot was rendered (wrapping). A status read
     /// reports it, so the controller clears only the errors that read showed.
     pub error_epoch: u8,
@@ -163,8 +161,8 @@ pub struct Responses {
 /// Room for the longest extension response (0xF1, 32 bytes).
 pub const EXT_LEN: usize = 32;
 
-/// Bytes of a snapshot's flat image ([`Responses::to_bytes`]): 38, and 71 with `ext`.
-pub const SNAPSHOT: usize = 38
+/// Bytes of a snapshot's flat image ([`Responses::to_bytes`]): 37, and 70 with `ext`.
+pub const SNAPSHOT: usize = 37
     + if cfg!(feature = "ext") {
         EXT_LEN + 1
     } else {
@@ -173,17 +171,17 @@ pub const SNAPSHOT: usize = 38
 
 /// Offsets of the fields of [`Responses`] in its flat image (its `repr(C)` layout).
 mod at {
-    pub const EPOCH: u8 = 1;
-    pub const STATUS: u8 = 2;
-    pub const BATTERY: u8 = 4;
-    pub const POSITION: u8 = 9;
-    pub const CANNON: u8 = 13;
-    pub const GPS: u8 = 14;
-    pub const ALL_SENSORS: u8 = 22;
+    pub const EPOCH: u8 = 0;
+    pub const STATUS: u8 = 1;
+    pub const BATTERY: u8 = 3;
+    pub const POSITION: u8 = 8;
+    pub const CANNON: u8 = 12;
+    pub const GPS: u8 = 13;
+    pub const ALL_SENSORS: u8 = 21;
     #[cfg(feature = "ext")]
-    pub const EXT: u8 = 38;
+    pub const EXT: u8 = 37;
     #[cfg(feature = "ext")]
-    pub const EXT_LEN: u8 = 70;
+    pub const EXT_LEN: u8 = 69;
 }
 
 // The flat image is the struct's memory: a board may copy a `Responses` as bytes.
@@ -224,7 +222,6 @@ const fn put<const N: usize>(dst: &mut [u8; SNAPSHOT], at: u8, src: &[u8; N]) {
 impl Responses {
     /// Every byte zero (also [`Responses::default`]), for a [`Target`] built at compile time.
     pub const ZERO: Responses = Responses {
-        generation: 0,
         error_epoch: 0,
         status: Status::empty(),
         status_cleared: Status::empty(),
@@ -242,7 +239,6 @@ impl Responses {
     /// The flat image: the fields in order, as a [`Target`] holds a snapshot.
     pub const fn to_bytes(&self) -> [u8; SNAPSHOT] {
         let mut b = [0; SNAPSHOT];
-        b[0] = self.generation;
         b[at::EPOCH as usize] = self.error_epoch;
         b[at::STATUS as usize] = self.status.bits();
         b[at::STATUS as usize + 1] = self.status_cleared.bits();
@@ -921,7 +917,6 @@ mod tests {
 
     fn snapshot() -> Responses {
         Responses {
-            generation: 1,
             error_epoch: 1,
             status: Status::ERROR_STATE | Status::CANNON_READY,
             status_cleared: Status::CANNON_READY,
