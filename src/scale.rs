@@ -59,14 +59,15 @@ const fn quotient_shift(n: u32, d: u32) -> u32 {
     // One 64-bit register pair: the remainder in the high half, n in the low half, where the
     // quotient's bits shift in as n's shift out: a fixed one-bit shift per step (a shift by a
     // variable amount is a loop on AVR). The remainder stays below d ≤ 2^31 before each
-    // shift, so nothing shifts out of the top.
-    let d = (d as u64) << 32;
+    // shift, so nothing shifts out of the top. The remainder is compared and reduced as the
+    // `u32` high half alone (on AVR a 64-bit compare and subtract is longer).
     let mut x = n as u64;
     let mut i: u8 = 0;
     while i < 32 {
-        x <<= 1;
-        if x >= d {
-            x = (x - d) | 1;
+        x = x.wrapping_add(x);
+        let r = (x >> 32) as u32;
+        if r >= d {
+            x = (((r - d) as u64) << 32) | (x as u32 as u64) | 1;
         }
         i += 1;
     }
