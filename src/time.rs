@@ -81,22 +81,26 @@ impl Duration {
 /// blinker, and one called copy is smaller on AVR.
 #[inline(never)]
 pub(crate) fn poll_schedule(next: &mut Option<Instant>, now: Instant, period: Duration) -> bool {
-    match *next {
-        None => {
-            *next = Some(now + period);
-            true
-        }
-        Some(due) if now.reached(due) => {
-            let after = due + period;
-            *next = Some(if now.reached(after) {
-                now + period
+    // The next deadline is one period after `base`: `now` at the first poll or when `now` has
+    // reached the deadline after the one that came due (a stall of a period or more), else the
+    // deadline that came due. One lateness, compared twice; one addition, one store.
+    let base = match *next {
+        None => now,
+        Some(due) => {
+            let late = now.0.wrapping_sub(due.0);
+            if (late as i32) < 0 {
+                return false;
+            }
+            // `now.reached(due + period)`.
+            if (late.wrapping_sub(period.0) as i32) >= 0 {
+                now
             } else {
-                after
-            });
-            true
+                due
+            }
         }
-        Some(_) => false,
-    }
+    };
+    *next = Some(base + period);
+    true
 }
 
 /// [`Ticker::lateness`] on a bare next deadline.
@@ -179,6 +183,81 @@ mod tests {
         assert!(k.poll(t(500)));
         assert!(!k.poll(t(501)));
         assert_eq!(k.next(), Some(t(520)));
+    }
+
+    /// `poll_schedule` as first written (the deadline after the one due, computed and
+    /// compared as an `Instant`).
+    fn poll_schedule_reference(next: &mut Option<Instant>, now: Instant, period: Duration) -> bool {
+        match *next {
+            None => {
+                *next = Some(now + period);
+                true
+            }
+            Some(due) if now.reached(due) => {
+                let after = due + period;
+                *next = Some(if now.reached(after) {
+                    now + period
+                } else {
+                    after
+                });
+                true
+            }
+            Some(_) => false,
+        }
+    }
+
+    #[test]
+    fn poll_schedule_matches_its_reference() {
+        let edges = [
+            0u32,
+            1,
+            2,
+            19,
+            20,
+            21,
+            499,
+            500,
+            1999,
+            2000,
+            1 << 31,
+            u32::MAX,
+        ];
+        let mut values: std::vec::Vec<u32> = std::vec::Vec::new();
+        for e in edges {
+            for base in [0u32, 7, 1 << 31, u32::MAX - 3] {
+                values.push(base.wrapping_add(e));
+                values.push(base.wrapping_sub(e));
+            }
+        }
+        let mut x: u32 = 0x2545_F491;
+        for _ in 0..64 {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            values.push(x);
+        }
+        for &period in &[1u32, 20, 500, 2000, 65_535, 1 << 31, u32::MAX] {
+            let period = Duration::from_millis(period);
+            for &now in &values {
+                let mut a = None;
+                let mut b = None;
+                assert_eq!(
+                    poll_schedule(&mut a, t(now), period),
+                    poll_schedule_reference(&mut b, t(now), period)
+                );
+                assert_eq!(a, b);
+                for &due in &values {
+                    let mut a = Some(t(due));
+                    let mut b = Some(t(due));
+                    assert_eq!(
+                        poll_schedule(&mut a, t(now), period),
+                        poll_schedule_reference(&mut b, t(now), period),
+                        "{due} {now} {period:?}"
+                    );
+                    assert_eq!(a, b, "{due} {now} {period:?}");
+                }
+            }
+        }
     }
 
     #[test]
