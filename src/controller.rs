@@ -20,7 +20,7 @@ use crate::machines::LinkWatch;
 use crate::machines::{
     BatteryEvent, BatteryMonitor, Blinker, BusWatch, Cannon, Motion, Supervisor,
 };
-use crate::scale::{Compensation, CompensationFor, Duty};
+use crate::scale::{deadband, duty, Compensation, CompensationFor, Duty};
 #[cfg(feature = "ext")]
 use crate::target::EXT_LEN;
 use crate::target::{BusEvent, RawFrame, ReadNotes, Responses, Target};
@@ -511,12 +511,17 @@ impl<C: ConfigSource> Controller<C> {
         if poll_schedule(&mut self.motor_next, now, motor_interval) {
             self.motion.tick(self.config().ramp_step);
             let comp = self.compensation();
-            for m in Motor::ALL {
-                let threshold = match m {
-                    Motor::Left | Motor::Right => self.config().track_threshold,
-                    Motor::Rotate | Motor::Elevate => self.config().turret_threshold,
+            // By index, not over `Motor::ALL` (on AVR a copy of that array on the stack).
+            let speeds = self.motion.speeds();
+            let mut i = 0;
+            while i < 4 {
+                let threshold = if i < 2 {
+                    self.config().track_threshold
+                } else {
+                    self.config().turret_threshold
                 };
-                self.duty[m as usize] = self.motion.duty(m, threshold, comp);
+                self.duty[i] = duty(deadband(speeds[i], threshold), comp);
+                i += 1;
             }
         }
         self.position = hw.position().unwrap_or_default();

@@ -87,6 +87,11 @@ impl Motion {
         self.speed[motor as usize]
     }
 
+    /// The ramped speeds of the four motors now, in [`Motor::ALL`] order.
+    pub(crate) fn speeds(&self) -> [Percent; 4] {
+        self.speed
+    }
+
     /// True when every speed has reached its target.
     pub fn settled(&self) -> bool {
         self.speed == self.motor_targets()
