@@ -27,7 +27,6 @@ pub struct BatteryMonitor {
     samples: [u16; WINDOW],
     len: u8,
     head: u8,
-    sum: u32,
     /// The moving average, computed once per sample (0 before the first).
     average: u16,
     fault: bool,
@@ -46,7 +45,6 @@ impl BatteryMonitor {
             samples: [0; WINDOW],
             len: 0,
             head: 0,
-            sum: 0,
             average: 0,
             fault: false,
             next: None,
@@ -97,18 +95,25 @@ impl BatteryMonitor {
         // Ring positions in `u8`, modulo the window size 16 by a mask (8-bit arithmetic).
         const MASK: u8 = WINDOW as u8 - 1;
         let window = window.clamp(1, WINDOW as u8);
-        if self.len >= window {
-            // Drop the oldest sample: the one `len` places behind the head.
-            let oldest = self.head.wrapping_sub(self.len) & MASK;
-            self.sum -= self.samples[oldest as usize] as u32;
-            self.len -= 1;
+        // At a full window the oldest sample (the one `len` places behind the head) drops out
+        // as the new one comes in; the average is over the `len` newest.
+        if self.len < window {
+            self.len += 1;
         }
         self.samples[(self.head & MASK) as usize] = cv;
-        self.sum += cv as u32;
         self.head = self.head.wrapping_add(1) & MASK;
-        self.len += 1;
-        // Rounded half up, as `scale::div_round`: the sum (at most 16 × 65535) + len / 2 fits.
-        self.average = div(self.sum + (self.len >> 1) as u32, self.len as u32) as u16;
+        // Their sum, added up again (at most 16 × 65535): smaller on AVR than keeping a `u32`
+        // sum and subtracting the sample that drops out.
+        let mut sum: u32 = 0;
+        let mut at = self.head;
+        let mut n = self.len;
+        while n != 0 {
+            at = at.wrapping_sub(1) & MASK;
+            sum += self.samples[at as usize] as u32;
+            n -= 1;
+        }
+        // Rounded half up, as `scale::div_round`: the sum + len / 2 fits.
+        self.average = div(sum + (self.len >> 1) as u32, self.len as u32) as u16;
     }
 
     fn update_fault(&mut self, config: &Config) -> Option<BatteryEvent> {
@@ -178,6 +183,69 @@ mod tests {
             .map(|r| AdcRaw::new(r).unwrap())
             .min_by_key(|&r| (s.centivolts(r) as i32 - cv as i32).abs())
             .unwrap()
+    }
+
+    /// The moving average as first written: a kept `u32` sum, the sample that drops out
+    /// subtracted.
+    struct ReferenceAverage {
+        samples: [u16; WINDOW],
+        len: u8,
+        head: u8,
+        sum: u32,
+    }
+
+    impl ReferenceAverage {
+        fn push(&mut self, cv: u16, window: u8) -> u16 {
+            const MASK: u8 = WINDOW as u8 - 1;
+            let window = window.clamp(1, WINDOW as u8);
+            if self.len >= window {
+                let oldest = self.head.wrapping_sub(self.len) & MASK;
+                self.sum -= self.samples[oldest as usize] as u32;
+                self.len -= 1;
+            }
+            self.samples[(self.head & MASK) as usize] = cv;
+            self.sum += cv as u32;
+            self.head = self.head.wrapping_add(1) & MASK;
+            self.len += 1;
+            div(self.sum + (self.len >> 1) as u32, self.len as u32) as u16
+        }
+    }
+
+    #[test]
+    fn the_average_matches_a_kept_sum() {
+        let mut x: u32 = 0x1234_5678;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            x
+        };
+        for run in 0..400 {
+            let mut b = BatteryMonitor::new(Duration::from_millis(1));
+            let mut r = ReferenceAverage {
+                samples: [0; WINDOW],
+                len: 0,
+                head: 0,
+                sum: 0,
+            };
+            // A fixed window in most runs, a changing one (0…=20, clamped) in the others.
+            let fixed = (next() % 21) as u8;
+            for _ in 0..100 {
+                let window = if run % 4 == 0 {
+                    (next() % 21) as u8
+                } else {
+                    fixed
+                };
+                let cv = match next() % 4 {
+                    0 => u16::MAX,
+                    1 => (next() % 3000) as u16,
+                    _ => next() as u16,
+                };
+                b.push(cv, window);
+                assert_eq!(b.filtered_cv(), Some(r.push(cv, window)), "run {run}");
+                assert_eq!(b.len, r.len);
+            }
+        }
     }
 
     #[test]
