@@ -20,7 +20,7 @@ use crate::machines::LinkWatch;
 use crate::machines::{
     BatteryEvent, BatteryMonitor, Blinker, BusWatch, Cannon, Motion, Supervisor,
 };
-use crate::scale::{deadband, duty, Compensation, CompensationFor, Duty};
+use crate::scale::{deadband, duty_of, CompensationFor, Duty};
 #[cfg(feature = "ext")]
 use crate::target::EXT_LEN;
 use crate::target::{BusEvent, RawFrame, ReadNotes, Responses, Target};
@@ -510,7 +510,7 @@ impl<C: ConfigSource> Controller<C> {
         let motor_interval = Duration::from_millis(self.config().motor_interval_ms as u32);
         if poll_schedule(&mut self.motor_next, now, motor_interval) {
             self.motion.tick(self.config().ramp_step);
-            let comp = self.compensation();
+            let (multiplier, divisor) = self.compensation_terms();
             // By index, not over `Motor::ALL` (on AVR a copy of that array on the stack).
             let speeds = self.motion.speeds();
             let mut i = 0;
@@ -520,7 +520,7 @@ impl<C: ConfigSource> Controller<C> {
                 } else {
                     self.config().turret_threshold
                 };
-                self.duty[i] = duty(deadband(speeds[i], threshold), comp);
+                self.duty[i] = duty_of(deadband(speeds[i], threshold), multiplier, divisor);
                 i += 1;
             }
         }
@@ -550,15 +550,17 @@ impl<C: ConfigSource> Controller<C> {
         }
     }
 
-    fn compensation(&self) -> Compensation {
+    /// The compensation's duty terms ([`Compensation::duty_terms`]) for the filtered battery
+    /// voltage now.
+    fn compensation_terms(&self) -> (u32, u32) {
         match self.battery.filtered_cv() {
-            // The clamp's threshold computed here, not kept: with a fixed configuration it is a
-            // constant.
+            // The clamp's threshold and terms computed here, not kept: with a fixed
+            // configuration they are constants.
             Some(cv) => {
                 let nominal = self.config().nominal_cv;
-                CompensationFor::new(nominal).factor(nominal, cv)
+                CompensationFor::new(nominal).duty_terms(nominal, cv)
             }
-            None => Compensation::UNITY,
+            None => CompensationFor::UNITY_TERMS,
         }
     }
 

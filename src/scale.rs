@@ -4,7 +4,9 @@
 //! 1.1 KB of flash there) and no `u64` multiplication or division: every run-time division
 //! (the PWM duty, the battery average, [`div_round`]) goes through one shift-and-subtract
 //! routine, which keeps its remainder and quotient in one `u64` register pair (shifts,
-//! compares and subtractions only).
+//! compares and subtractions only). No `u32` multiplication from the runtime library either
+//! (three routines, 84 B there): the duty's and the ADC conversion's go through one
+//! shift-and-add routine on AVR.
 //!
 //! No function here panics: every division has a non-zero divisor by construction.
 
@@ -52,6 +54,22 @@ pub(crate) const fn div(n: u32, d: u32) -> u32 {
     }
 }
 
+/// `n / d` for 0 < `d` ≤ 2³¹, without [`div`]'s range check (for a caller whose divisor is in
+/// range by construction); `u32::MAX` when `d` is 0, as [`div`]. Never a panic: above 2³¹ the
+/// quotient is unspecified.
+#[inline]
+const fn quotient(n: u32, d: u32) -> u32 {
+    if cfg!(target_arch = "avr") {
+        // No panic for any `d` (wrapping arithmetic; u32::MAX for 0).
+        quotient_shift(n, d)
+    } else {
+        match n.checked_div(d) {
+            Some(q) => q,
+            None => u32::MAX,
+        }
+    }
+}
+
 /// `n / d` for 0 < `d` ≤ 2³¹ by shift-and-subtract; never inlined, so a firmware holds one
 /// copy.
 #[inline(never)]
@@ -72,6 +90,36 @@ const fn quotient_shift(n: u32, d: u32) -> u32 {
         i += 1;
     }
     x as u32
+}
+
+/// `a × b`, wrapping. On AVR this is [`mul_shift`]: the compiler's `u32` multiplication there
+/// is a call into three runtime routines (84 B of flash). Elsewhere it is the native
+/// multiplication, with the same results.
+#[inline]
+const fn mul(a: u32, b: u16) -> u32 {
+    if cfg!(target_arch = "avr") {
+        mul_shift(a, b)
+    } else {
+        a.wrapping_mul(b as u32)
+    }
+}
+
+/// `a × b`, wrapping, by shift-and-add over the bits of `b` (one step per bit up to its
+/// highest one); never inlined, so a firmware holds one copy. Tested against the native
+/// multiplication on the host.
+#[inline(never)]
+const fn mul_shift(mut a: u32, mut b: u16) -> u32 {
+    let mut product: u32 = 0;
+    loop {
+        if b & 1 != 0 {
+            product = product.wrapping_add(a);
+        }
+        b >>= 1;
+        if b == 0 {
+            return product;
+        }
+        a = a.wrapping_add(a);
+    }
 }
 
 /// Rounded `n / d` (half up), computed without overflow; `u32::MAX` when `d` is 0.
@@ -172,42 +220,62 @@ impl Compensation {
     pub const fn fraction(self) -> (u16, u16) {
         (self.num, self.den)
     }
+
+    /// The duty's multiplier and divisor for this factor, 255 × numerator and 100 ×
+    /// denominator ([`duty`]): a motor tick works them out once for its four motors.
+    pub(crate) const fn duty_terms(self) -> (u32, u32) {
+        (mul(self.num as u32, 255), mul(self.den as u32, 100))
+    }
+
+    /// [`Compensation::duty_terms`] by the compiler's multiplication, for constants.
+    const fn exact_duty_terms(self) -> (u32, u32) {
+        (self.num as u32 * 255, self.den as u32 * 100)
+    }
 }
 
 /// [`Compensation::new`] for one nominal voltage, with its upper clamp turned into a threshold
 /// on the measured voltage, so that a motor tick compares instead of multiplying (`u32`
-/// multiplications are calls on AVR). The controller builds it at each motor tick from its
-/// configuration: with a constant configuration ([`crate::config::Fixed`]) the threshold is a
-/// constant, and nothing is kept in RAM.
+/// multiplications are calls on AVR), and the factor's duty terms
+/// ([`Compensation::duty_terms`]) worked out for each clamp in advance. The controller builds
+/// it at each motor tick from its configuration: with a constant configuration
+/// ([`crate::config::Fixed`]) the threshold and the terms are constants, and nothing is kept in
+/// RAM.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub(crate) struct CompensationFor {
     /// Measured at or below this: the upper clamp (nominal × 10 ≥ measured × 13 ⇔
     /// measured ≤ ⌊10 × nominal / 13⌋).
     max_up_to: u16,
+    /// 255 × nominal, the duty's multiplier between the clamps.
+    multiplier: u32,
 }
 
 impl CompensationFor {
-    /// The threshold for `nominal_cv`.
+    /// The duty terms of no compensation (no reading yet).
+    pub(crate) const UNITY_TERMS: (u32, u32) = Compensation::UNITY.exact_duty_terms();
+    /// The duty terms of the clamps.
+    const MAX_TERMS: (u32, u32) = Compensation::MAX.exact_duty_terms();
+    const MIN_TERMS: (u32, u32) = Compensation::MIN.exact_duty_terms();
+
+    /// The threshold and multiplier for `nominal_cv`.
     pub(crate) const fn new(nominal_cv: u16) -> CompensationFor {
         CompensationFor {
             max_up_to: (nominal_cv as u32 * 10 / 13) as u16,
+            multiplier: nominal_cv as u32 * 255,
         }
     }
 
-    /// `Compensation::new(nominal_cv, measured_cv)`, for the `nominal_cv` given to `new`.
-    pub(crate) const fn factor(&self, nominal_cv: u16, measured_cv: u16) -> Compensation {
+    /// `Compensation::new(nominal_cv, measured_cv).duty_terms()`, for the `nominal_cv` given
+    /// to `new`.
+    pub(crate) const fn duty_terms(&self, nominal_cv: u16, measured_cv: u16) -> (u32, u32) {
         let (n, m) = (nominal_cv as u32, measured_cv as u32);
         if measured_cv <= self.max_up_to {
-            Compensation::MAX
+            Self::MAX_TERMS
         } else if (n << 2) + n <= m << 2 {
             // nominal × 5 ≤ measured × 4, in shifts and an add.
-            Compensation::MIN
+            Self::MIN_TERMS
         } else {
-            Compensation {
-                num: nominal_cv,
-                den: measured_cv,
-            }
+            (self.multiplier, mul(m, 100))
         }
     }
 }
@@ -249,12 +317,18 @@ impl Duty {
 /// PWM duty of a speed: ⌊|speed| × compensation × 255 / 100⌋, the sign as direction, at most
 /// 255 (PROTOCOL.md §2), exactly.
 ///
-/// |speed| × 255 × numerator fits a `u32` (25 500 × 65 535 < 2³²); the division is
-/// [`div_rem`]'s.
+/// |speed| × 255 × numerator fits a `u32` (25 500 × 65 535 < 2³²); on AVR the multiplication
+/// is a shift-and-add and the division a shift-and-subtract (as [`div_rem`]'s).
 pub const fn duty(speed: Percent, compensation: Compensation) -> Duty {
-    let (num, den) = compensation.fraction();
-    let n = speed.magnitude() as u32 * 255 * num as u32;
-    let d = div(n, den as u32 * 100);
+    let (multiplier, divisor) = compensation.duty_terms();
+    duty_of(speed, multiplier, divisor)
+}
+
+/// [`duty`] with the factor's terms of [`Compensation::duty_terms`].
+pub(crate) const fn duty_of(speed: Percent, multiplier: u32, divisor: u32) -> Duty {
+    let n = mul(multiplier, speed.magnitude() as u16);
+    // The divisor, 100 × a denominator of 1…=65,535, is in `quotient`'s range.
+    let d = quotient(n, divisor);
     let d = if d > 255 { 255 } else { d as i16 };
     if speed.get() < 0 {
         Duty(-d)
@@ -326,7 +400,7 @@ impl AdcScale {
 
     /// The reading in centivolts, rounded to the nearest.
     pub const fn centivolts(&self, raw: AdcRaw) -> u16 {
-        ((raw.0 as u32 * self.q16 + 32768) >> 16) as u16
+        ((mul(self.q16, raw.0) + 32768) >> 16) as u16
     }
 }
 
@@ -374,6 +448,67 @@ mod tests {
         assert_eq!(div(7, 0), u32::MAX);
         assert_eq!(div(7, (1 << 31) + 1), u32::MAX);
         assert_eq!(div(u32::MAX, 1 << 31), 1);
+    }
+
+    #[test]
+    fn mul_shift_matches_the_compiler() {
+        // Every `b`, for edge and random `a`; then random pairs.
+        let mut x: u32 = 0x9E37_79B9;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            x
+        };
+        let mut multiplicands = std::vec![0u32, 1, 2, 100, 255, 306_000, 177_628, u32::MAX];
+        multiplicands.extend((0..8).map(|_| next()));
+        for a in multiplicands {
+            for b in 0..=u16::MAX {
+                assert_eq!(mul_shift(a, b), a.wrapping_mul(b as u32), "{a} × {b}");
+            }
+        }
+        for _ in 0..100_000 {
+            let (a, b) = (next(), next() as u16);
+            assert_eq!(mul_shift(a, b), a.wrapping_mul(b as u32), "{a} × {b}");
+            assert_eq!(mul(a, b), a.wrapping_mul(b as u32), "{a} × {b}");
+        }
+    }
+
+    #[test]
+    fn quotient_is_div_in_its_range() {
+        let mut x: u32 = 0x2545_F491;
+        for _ in 0..20_000 {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            let d = (x.rotate_left(11) >> (x % 32)).clamp(1, 1 << 31);
+            assert_eq!(quotient(x, d), div(x, d), "{x} / {d}");
+            assert_eq!(quotient_shift(x, d), div(x, d), "{x} / {d}");
+        }
+        for n in [0, 1, 12_345, u32::MAX] {
+            assert_eq!(quotient(n, 0), u32::MAX);
+            assert_eq!(quotient_shift(n, 0), u32::MAX, "the AVR path at 0");
+        }
+    }
+
+    #[test]
+    fn duty_terms_are_255_and_100_times_the_fraction() {
+        for (n, m) in [
+            (1200u16, 0u16),
+            (1200, 1200),
+            (1, 1),
+            (65_535, 65_535),
+            (1200, 1499),
+        ] {
+            let c = Compensation::new(n, m);
+            let (num, den) = c.fraction();
+            assert_eq!(c.duty_terms(), (num as u32 * 255, den as u32 * 100));
+            assert_eq!(c.duty_terms(), c.exact_duty_terms());
+        }
+        assert_eq!(
+            CompensationFor::UNITY_TERMS,
+            Compensation::UNITY.duty_terms()
+        );
     }
 
     #[test]
@@ -468,14 +603,24 @@ mod tests {
             let c = CompensationFor::new(n);
             let mut m = 0u16;
             loop {
-                assert_eq!(c.factor(n, m), Compensation::new(n, m), "{n} {m}");
+                // The terms are 255 × numerator and 100 × denominator: equal terms are equal
+                // fractions.
+                assert_eq!(
+                    c.duty_terms(n, m),
+                    Compensation::new(n, m).duty_terms(),
+                    "{n} {m}"
+                );
                 m = match m.checked_add(if m < 2000 { 1 } else { 97 }) {
                     Some(m) => m,
                     None => break,
                 };
             }
             for m in [u16::MAX - 1, u16::MAX] {
-                assert_eq!(c.factor(n, m), Compensation::new(n, m), "{n} {m}");
+                assert_eq!(
+                    c.duty_terms(n, m),
+                    Compensation::new(n, m).duty_terms(),
+                    "{n} {m}"
+                );
             }
         }
     }
