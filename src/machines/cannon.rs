@@ -105,13 +105,21 @@ impl Cannon {
     // Not inlined: the controller polls it from its tick and before a fire (flash).
     #[inline(never)]
     pub fn poll(&mut self, now: Instant, cooldown: Duration) {
-        if self.phase == Phase::Firing && now.reached(self.until) {
-            self.phase = Phase::Cooldown;
-            self.until = self.until + cooldown;
+        // The deadline loaded and compared once in each phase (a pulse's end, then its
+        // cooldown's if that has passed too).
+        let mut until = self.until;
+        if self.phase == Phase::Ready || !now.reached(until) {
+            return;
         }
-        if self.phase == Phase::Cooldown && now.reached(self.until) {
-            self.phase = Phase::Ready;
+        if self.phase == Phase::Firing {
+            until = until + cooldown;
+            self.until = until;
+            if !now.reached(until) {
+                self.phase = Phase::Cooldown;
+                return;
+            }
         }
+        self.phase = Phase::Ready;
     }
 
     /// The next deadline, if any.
@@ -164,6 +172,57 @@ mod tests {
         assert_eq!(c.fire(t(start + 1), 1), Err(FireError::Firing));
         c.poll(t(start.wrapping_add(100)), COOL);
         assert_eq!(c.poll_at(), Some(t(start.wrapping_add(2100))));
+    }
+
+    /// `poll` as first written.
+    fn poll_reference(c: &mut Cannon, now: Instant, cooldown: Duration) {
+        if c.phase == Phase::Firing && now.reached(c.until) {
+            c.phase = Phase::Cooldown;
+            c.until = c.until + cooldown;
+        }
+        if c.phase == Phase::Cooldown && now.reached(c.until) {
+            c.phase = Phase::Ready;
+        }
+    }
+
+    #[test]
+    fn poll_matches_its_reference() {
+        let mut values = std::vec::Vec::new();
+        for base in [0u32, 1 << 31, u32::MAX - 100] {
+            for e in [
+                0u32,
+                1,
+                127,
+                128,
+                1999,
+                2000,
+                2001,
+                2128,
+                2129,
+                1 << 30,
+                (1 << 31) - 1,
+            ] {
+                values.push(base.wrapping_add(e));
+                values.push(base.wrapping_sub(e));
+            }
+        }
+        for phase in [Phase::Ready, Phase::Firing, Phase::Cooldown] {
+            for &until in &values {
+                for &now in &values {
+                    for cooldown in [0u32, 1, 2000, 1 << 31, u32::MAX] {
+                        let cooldown = Duration::from_millis(cooldown);
+                        let mut a = Cannon {
+                            phase,
+                            until: t(until),
+                        };
+                        let mut b = a;
+                        a.poll(t(now), cooldown);
+                        poll_reference(&mut b, t(now), cooldown);
+                        assert_eq!(a, b, "{phase:?} {until} {now} {cooldown:?}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
