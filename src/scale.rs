@@ -161,10 +161,23 @@ const fn clamp_100(v: i16) -> i8 {
 /// AVR.
 #[inline(never)]
 pub const fn ramp(current: Percent, target: Percent, step: u8) -> Percent {
+    ramp_step(current, target.get(), step)
+}
+
+/// [`ramp`] toward `target` clamped to ±100 first: the motor tick's, which passes the arcade
+/// mix's sums unclamped ([`mix`] clamps them the same way), so that the clamp is in one called
+/// copy. Not inlined, as [`ramp`].
+#[inline(never)]
+pub(crate) const fn ramp_toward(current: Percent, target: i16, step: u8) -> Percent {
+    ramp_step(current, clamp_100(target), step)
+}
+
+#[inline(always)]
+const fn ramp_step(current: Percent, target: i8, step: u8) -> Percent {
     // In 8 bits (an AVR register): the distance |target − current| ≤ 200 fits a `u8`, and the
     // result lies between `current` and `target`, so the wrapping byte arithmetic is exact.
-    let (c, t) = (current.get() as u8, target.get() as u8);
-    let next = if target.get() > current.get() {
+    let (c, t) = (current.get() as u8, target as u8);
+    let next = if target > current.get() {
         let d = t.wrapping_sub(c);
         c.wrapping_add(if d > step { step } else { d })
     } else {
@@ -540,6 +553,24 @@ mod tests {
         assert_eq!(ramp(p(98), p(100), 5), p(100));
         assert_eq!(ramp(p(0), p(-3), 5), p(-3));
         assert_eq!(ramp(p(-100), p(100), 100), p(0));
+    }
+
+    #[test]
+    fn ramp_toward_is_ramp_toward_the_clamped_target() {
+        // Every current speed, every sum the arcade mix can make, every valid step (and 0).
+        for c in -100..=100i8 {
+            let current = p(c);
+            for target in -200..=200i16 {
+                let clamped = Percent::saturating(target);
+                for step in 0..=100u8 {
+                    assert_eq!(
+                        ramp_toward(current, target, step),
+                        ramp(current, clamped, step),
+                        "{c} {target} {step}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -74,12 +74,14 @@ impl Motion {
     pub fn tick(&mut self, step: u8) {
         // Motor by motor, not over an array of targets (on AVR that array is packed into
         // registers and unpacked again, about 200 B of flash).
-        let (left, right) = scale::mix(self.move_, self.turn);
+        // The arcade mix's sums go to the ramp unclamped: it clamps them as `scale::mix` does,
+        // in its one called copy.
+        let (m, t) = (self.move_.get() as i16, self.turn.get() as i16);
         let [l, r, ro, el] = &mut self.speed;
-        *l = scale::ramp(*l, left, step);
-        *r = scale::ramp(*r, right, step);
-        *ro = scale::ramp(*ro, self.rotate, step);
-        *el = scale::ramp(*el, self.elevate, step);
+        *l = scale::ramp_toward(*l, m + t, step);
+        *r = scale::ramp_toward(*r, m - t, step);
+        *ro = scale::ramp_toward(*ro, self.rotate.get() as i16, step);
+        *el = scale::ramp_toward(*el, self.elevate.get() as i16, step);
     }
 
     /// The ramped speed of a motor now (before deadband and compensation).
