@@ -170,11 +170,21 @@ impl Motors for Board {
     /// the same registers); which registers, and the values, are worked out before, so the
     /// critical section (an SCL stretch may wait behind it) is the writes alone.
     fn drive(&mut self, motor: Motor, duty: Duty) {
-        let (tccr, com, ocr, port, dir) = match motor {
-            Motor::Left => (TCCR0A, COM_A, OCR0A, PORTD, 1 << 7),
-            Motor::Right => (TCCR0A, COM_B, OCR0B, PORTD, 1 << 4),
-            Motor::Rotate => (TCCR2A, COM_A, OCR2A, PORTB, 1 << 4),
-            Motor::Elevate => (TCCR2A, COM_B, OCR2B, PORTD, 1 << 2),
+        // Worked out rather than looked up (a four-arm match of five registers and masks is
+        // longer on AVR): the tracks on Timer0, the turret on Timer2; channel A (OCRxA, the
+        // timer's control register + 3) for Left and Rotate, B (+ 4) for Right and Elevate.
+        let m = motor as u8;
+        let tccr = if m < 2 { TCCR0A } else { TCCR2A };
+        let channel_b = m & 1 != 0;
+        let com = if channel_b { COM_B } else { COM_A };
+        let ocr = tccr.wrapping_add(3 + channel_b as usize);
+        let port = if motor == Motor::Rotate { PORTB } else { PORTD };
+        let dir = if m == 0 {
+            1 << 7
+        } else if m == 3 {
+            1 << 2
+        } else {
+            1 << 4
         };
         let (mag, forward) = (duty.magnitude(), duty.is_forward());
         avr_device::interrupt::free(|_| {
