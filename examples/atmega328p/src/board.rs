@@ -226,7 +226,9 @@ impl BatteryAdc for Board {
         wr(ADCSRA, ADC_START);
         while rd(ADCSRA) & ADSC != 0 {}
         let lo = rd(ADCL);
-        let hi = rd(ADCH);
+        // Right-adjusted: ADCH holds the top two of the ten bits, its others read 0. Masked, so
+        // the compiler sees that every reading is in range (`AdcRaw::new` is always `Some`).
+        let hi = rd(ADCH) & 0x03;
         AdcRaw::new(u16::from_le_bytes([lo, hi]))
     }
 }
