@@ -129,8 +129,8 @@ pub struct Controller<C = Config> {
     motor_next: Option<Instant>,
     supervisor: Supervisor,
     bus_watch: BusWatch,
-    position: Position,
-    gps: Gps,
+    /// What the position and GPS sources gave at the last tick.
+    sources: Sources,
     error_latched: bool,
     /// Errors latched so far (wrapping): a status read clears the latch only when the snapshot
     /// it read had seen every one of them.
@@ -142,6 +142,14 @@ pub struct Controller<C = Config> {
     ext: Extensions,
     started: Option<Instant>,
     now: Instant,
+}
+
+/// What the position and GPS sources gave.
+#[derive(Debug, Clone)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+struct Sources {
+    position: Position,
+    gps: Gps,
 }
 
 /// The state of the extensions (PROTOCOL.md §5–7), `ext` feature only.
@@ -212,13 +220,15 @@ impl<C: ConfigSource> Controller<C> {
             motor_next: None,
             supervisor: Supervisor::new(),
             bus_watch: BusWatch::new(),
-            position: Position { x: 0, y: 0 },
-            gps: Gps {
-                lat_centideg: 0,
-                lon_centideg: 0,
-                alt_m: 0,
-                fix: FixType::None,
-                satellites: 0,
+            sources: Sources {
+                position: Position { x: 0, y: 0 },
+                gps: Gps {
+                    lat_centideg: 0,
+                    lon_centideg: 0,
+                    alt_m: 0,
+                    fix: FixType::None,
+                    satellites: 0,
+                },
             },
             error_latched: watchdog,
             error_epoch: watchdog as u8,
@@ -524,8 +534,11 @@ impl<C: ConfigSource> Controller<C> {
                 i += 1;
             }
         }
-        self.position = hw.position().unwrap_or_default();
-        self.gps = hw.gps().unwrap_or_default();
+        // Both in one assignment: on AVR the fields of one struct are stored together.
+        self.sources = Sources {
+            position: hw.position().unwrap_or_default(),
+            gps: hw.gps().unwrap_or_default(),
+        };
         #[cfg(feature = "ext")]
         {
             self.ext.gps_precise = hw.gps_precise().unwrap_or_default();
@@ -643,13 +656,13 @@ impl<C: ConfigSource> Controller<C> {
             status,
             battery_centivolts: battery.centivolts,
             battery_status: battery.status,
-            position: self.position,
+            position: self.sources.position,
             left: speed(Motor::Left),
             right: speed(Motor::Right),
             rotate: speed(Motor::Rotate),
             elevate: speed(Motor::Elevate),
-            fix: self.gps.fix,
-            satellites: self.gps.satellites,
+            fix: self.sources.gps.fix,
+            satellites: self.sources.gps.satellites,
             last_error: self.last_error as u8,
             sequence: 0,
         };
@@ -666,9 +679,9 @@ impl<C: ConfigSource> Controller<C> {
             status,
             status_cleared: self.status_active(),
             battery: battery.encode(),
-            position: self.position.encode(),
+            position: self.sources.position.encode(),
             cannon: self.cannon_ready() as u8,
-            gps: self.gps.encode(),
+            gps: self.sources.gps.encode(),
             all_sensors: all.encode(),
             #[cfg(feature = "ext")]
             ext,
