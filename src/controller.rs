@@ -516,7 +516,12 @@ impl<C: ConfigSource> Controller<C> {
                 self.link_lost(now);
             }
         }
-        let lateness = lateness(self.motor_next, now);
+        // The supervisor's verdict on the motor tick's lateness, taken before the tick moves
+        // its schedule on (its one byte, not the lateness, kept to the end of the pass).
+        let timeout = Duration::from_millis(self.config().watchdog_timeout_ms as u32);
+        let feed = self
+            .supervisor
+            .may_feed(lateness(self.motor_next, now), timeout);
         let motor_interval = Duration::from_millis(self.config().motor_interval_ms as u32);
         if poll_schedule(&mut self.motor_next, now, motor_interval) {
             self.motion.tick(self.config().ramp_step);
@@ -557,8 +562,7 @@ impl<C: ConfigSource> Controller<C> {
             Some(BatteryEvent::FaultCleared) | None => {}
         }
         self.apply(hw);
-        let timeout = Duration::from_millis(self.config().watchdog_timeout_ms as u32);
-        if self.supervisor.may_feed(lateness, timeout) {
+        if feed {
             hw.feed();
         }
     }
