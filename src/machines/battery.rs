@@ -79,13 +79,14 @@ impl BatteryMonitor {
         config: &Config,
         sample: impl FnOnce() -> Option<AdcRaw>,
     ) -> Option<BatteryEvent> {
-        if poll_schedule(&mut self.next, now, interval) {
-            self.pending = true;
-        }
-        if !self.pending {
+        if !poll_schedule(&mut self.next, now, interval) && !self.pending {
             return None;
         }
-        let raw = sample()?;
+        // Due: pending until a conversion is ready.
+        let Some(raw) = sample() else {
+            self.pending = true;
+            return None;
+        };
         self.pending = false;
         self.push(config.adc_scale.centivolts(raw), config.battery_window);
         self.update_fault(config)
