@@ -526,7 +526,8 @@ impl<C: ConfigSource> Controller<C> {
         if poll_schedule(&mut self.motor_next, now, motor_interval) {
             self.motion.tick(self.config().ramp_step);
             let (multiplier, divisor) = self.compensation_terms();
-            // By index, not over `Motor::ALL` (on AVR a copy of that array on the stack).
+            // By index into the speeds where they are, not over `Motor::ALL` or a copy (on AVR
+            // either is an array on the stack).
             let speeds = self.motion.speeds();
             let mut i = 0;
             while i < 4 {

@@ -89,9 +89,9 @@ impl Motion {
         self.speed[motor as usize]
     }
 
-    /// The ramped speeds of the four motors now, in [`Motor::ALL`] order.
-    pub(crate) fn speeds(&self) -> [Percent; 4] {
-        self.speed
+    /// The ramped speeds of the four motors now, in [`Motor::ALL`] order, where they are.
+    pub(crate) fn speeds(&self) -> &[Percent; 4] {
+        &self.speed
     }
 
     /// True when every speed has reached its target.
