@@ -568,8 +568,8 @@ impl<C: ConfigSource> Controller<C> {
         }
     }
 
-    /// The compensation's duty terms ([`Compensation::duty_terms`]) for the filtered battery
-    /// voltage now.
+    /// The compensation's duty terms ([`crate::scale::Compensation::duty_terms`]) for the
+    /// filtered battery voltage now.
     fn compensation_terms(&self) -> (u32, u32) {
         match self.battery.filtered_cv() {
             // The clamp's threshold and terms computed here, not kept: with a fixed
