@@ -20,7 +20,7 @@ use crate::machines::LinkWatch;
 use crate::machines::{
     BatteryEvent, BatteryMonitor, Blinker, BusWatch, Cannon, Motion, Supervisor,
 };
-use crate::scale::{deadband, duty_of, CompensationFor, Duty};
+use crate::scale::{duty_of, CompensationFor, Duty};
 #[cfg(feature = "ext")]
 use crate::target::EXT_LEN;
 use crate::target::{BusEvent, RawFrame, ReadNotes, Responses, Target};
@@ -536,7 +536,13 @@ impl<C: ConfigSource> Controller<C> {
                 } else {
                     self.config().turret_threshold
                 };
-                self.duty[i] = duty_of(deadband(speeds[i], threshold), multiplier, divisor);
+                // The deadband (`scale::deadband`), then the duty of what is left.
+                let speed = speeds[i];
+                self.duty[i] = if speed.magnitude() < threshold {
+                    Duty::ZERO
+                } else {
+                    duty_of(speed, multiplier, divisor)
+                };
                 i += 1;
             }
         }
