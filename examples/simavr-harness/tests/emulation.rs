@@ -175,7 +175,7 @@ const ESTOP_PHASES: u64 = 48;
 const ESTOP_STEP: u64 = 700;
 const ESTOP_FROM: u64 = 1600 * MS / 1000;
 /// A main-loop pass longer than this is the motor tick's (measured with every motor running:
-/// the motor tick's passes take 7,500–9,700 cycles, every other pass at most about 2,100).
+/// the motor tick's passes take 7,500–9,800 cycles, every other pass at most about 2,200).
 const LONG_PASS: u64 = 5_000;
 
 /// Runs until a main-loop pass longer than [`LONG_PASS`] cycles ends; returns the cycle it began.
