@@ -20,7 +20,7 @@ use crate::machines::LinkWatch;
 use crate::machines::{
     BatteryEvent, BatteryMonitor, Blinker, BusWatch, Cannon, Motion, Supervisor,
 };
-use crate::scale::{Compensation, CompensationFor, Duty};
+use crate::scale::{duty_of, CompensationFor, Duty};
 #[cfg(feature = "ext")]
 use crate::target::EXT_LEN;
 use crate::target::{BusEvent, RawFrame, ReadNotes, Responses, Target};
@@ -131,8 +131,8 @@ pub struct Controller<C = Config> {
     motor_next: Option<Instant>,
     supervisor: Supervisor,
     bus_watch: BusWatch,
-    position: Position,
-    gps: Gps,
+    /// What the position and GPS sources gave at the last tick.
+    sources: Sources,
     error_latched: bool,
     /// Errors latched so far (wrapping): a status read clears the latch only when the snapshot
     /// it read had seen every one of them.
@@ -143,6 +143,14 @@ pub struct Controller<C = Config> {
     ext: Extensions,
     started: Option<Instant>,
     now: Instant,
+}
+
+/// What the position and GPS sources gave.
+#[derive(Debug, Clone)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+struct Sources {
+    position: Position,
+    gps: Gps,
 }
 
 /// The state of the extensions (PROTOCOL.md §5–7), `ext` feature only.
@@ -213,13 +221,15 @@ impl<C: ConfigSource> Controller<C> {
             motor_next: None,
             supervisor: Supervisor::new(),
             bus_watch: BusWatch::new(),
-            position: Position { x: 0, y: 0 },
-            gps: Gps {
-                lat_centideg: 0,
-                lon_centideg: 0,
-                alt_m: 0,
-                fix: FixType::None,
-                satellites: 0,
+            sources: Sources {
+                position: Position { x: 0, y: 0 },
+                gps: Gps {
+                    lat_centideg: 0,
+                    lon_centideg: 0,
+                    alt_m: 0,
+                    fix: FixType::None,
+                    satellites: 0,
+                },
             },
             error_latched: watchdog,
             error_epoch: watchdog as u8,
@@ -602,21 +612,41 @@ impl<C: ConfigSource> Controller<C> {
                 self.link_lost(now);
             }
         }
-        let lateness = lateness(self.motor_next, now);
+        // The supervisor's verdict on the motor tick's lateness, taken before the tick moves
+        // its schedule on (its one byte, not the lateness, kept to the end of the pass).
+        let timeout = Duration::from_millis(self.config().watchdog_timeout_ms as u32);
+        let feed = self
+            .supervisor
+            .may_feed(lateness(self.motor_next, now), timeout);
         let motor_interval = Duration::from_millis(self.config().motor_interval_ms as u32);
         if poll_schedule(&mut self.motor_next, now, motor_interval) {
             self.motion.tick(self.config().ramp_step);
-            let comp = self.compensation();
-            for m in Motor::ALL {
-                let threshold = match m {
-                    Motor::Left | Motor::Right => self.config().track_threshold,
-                    Motor::Rotate | Motor::Elevate => self.config().turret_threshold,
+            let (multiplier, divisor) = self.compensation_terms();
+            // By index into the speeds where they are, not over `Motor::ALL` or a copy (on AVR
+            // either is an array on the stack).
+            let speeds = self.motion.speeds();
+            let mut i = 0;
+            while i < 4 {
+                let threshold = if i < 2 {
+                    self.config().track_threshold
+                } else {
+                    self.config().turret_threshold
                 };
-                self.duty[m as usize] = self.motion.duty(m, threshold, comp);
+                // The deadband (`scale::deadband`), then the duty of what is left.
+                let speed = speeds[i];
+                self.duty[i] = if speed.magnitude() < threshold {
+                    Duty::ZERO
+                } else {
+                    duty_of(speed, multiplier, divisor)
+                };
+                i += 1;
             }
         }
-        self.position = hw.position().unwrap_or_default();
-        self.gps = hw.gps().unwrap_or_default();
+        // Both in one assignment: on AVR the fields of one struct are stored together.
+        self.sources = Sources {
+            position: hw.position().unwrap_or_default(),
+            gps: hw.gps().unwrap_or_default(),
+        };
         #[cfg(feature = "ext")]
         {
             self.ext.gps_precise = hw.gps_precise().unwrap_or_default();
@@ -635,21 +665,22 @@ impl<C: ConfigSource> Controller<C> {
             Some(BatteryEvent::FaultCleared) | None => {}
         }
         self.apply(hw);
-        let timeout = Duration::from_millis(self.config().watchdog_timeout_ms as u32);
-        if self.supervisor.may_feed(lateness, timeout) {
+        if feed {
             hw.feed();
         }
     }
 
-    fn compensation(&self) -> Compensation {
+    /// The compensation's duty terms ([`crate::scale::Compensation::duty_terms`]) for the
+    /// filtered battery voltage now.
+    fn compensation_terms(&self) -> (u32, u32) {
         match self.battery.filtered_cv() {
-            // The clamp's threshold computed here, not kept: with a fixed configuration it is a
-            // constant.
+            // The clamp's threshold and terms computed here, not kept: with a fixed
+            // configuration they are constants.
             Some(cv) => {
                 let nominal = self.config().nominal_cv;
-                CompensationFor::new(nominal).factor(nominal, cv)
+                CompensationFor::new(nominal).duty_terms(nominal, cv)
             }
-            None => Compensation::UNITY,
+            None => CompensationFor::UNITY_TERMS,
         }
     }
 
@@ -750,13 +781,13 @@ impl<C: ConfigSource> Controller<C> {
             status,
             battery_centivolts: battery.centivolts,
             battery_status: battery.status,
-            position: self.position,
+            position: self.sources.position,
             left: speed(Motor::Left),
             right: speed(Motor::Right),
             rotate: speed(Motor::Rotate),
             elevate: speed(Motor::Elevate),
-            fix: self.gps.fix,
-            satellites: self.gps.satellites,
+            fix: self.sources.gps.fix,
+            satellites: self.sources.gps.satellites,
             last_error: self.last_error as u8,
             sequence: 0,
         };
@@ -772,9 +803,9 @@ impl<C: ConfigSource> Controller<C> {
             status,
             status_cleared,
             battery: battery.encode(),
-            position: self.position.encode(),
+            position: self.sources.position.encode(),
             cannon: status_cleared.contains(Status::CANNON_READY) as u8,
-            gps: self.gps.encode(),
+            gps: self.sources.gps.encode(),
             all_sensors: all.encode(),
             #[cfg(feature = "ext")]
             ext,
