@@ -179,6 +179,8 @@ fn bytes(r: &Responses) -> &[u8; SNAPSHOT] {
 /// Bytes staged per critical section: 2 keeps this critical section shorter than the others
 /// (with 4 it was the longest, and an SCL stretch behind it reached 98 cycles; with 2, 88–94).
 const PART: usize = 2;
+// `stage` copies a part as two bytes by hand.
+const _: () = assert!(PART == 2);
 
 /// Copies `r` into the target's staging snapshot (`Target::staging`) [`PART`] bytes per
 /// critical section, reads going on from the current snapshot between them: a byte copy at an
@@ -189,12 +191,17 @@ fn stage(r: &Responses) {
     // 8-bit offsets (the snapshot is shorter than 256 bytes); the last part may be shorter.
     let mut at = 0u8;
     while (at as usize) < SNAPSHOT {
+        // The two bytes loaded before the critical section, stored in it (the last part of an
+        // odd-length snapshot stores one).
+        let (i, j) = (at as usize, at as usize + 1);
+        let (a, b) = (src.get(i).copied(), src.get(j).copied());
         TARGET.with(|bus| {
             let dst = bus.target.staging();
-            for i in at..at + PART as u8 {
-                if let (Some(d), Some(s)) = (dst.get_mut(i as usize), src.get(i as usize)) {
-                    *d = *s;
-                }
+            if let (Some(d), Some(a)) = (dst.get_mut(i), a) {
+                *d = a;
+            }
+            if let (Some(d), Some(b)) = (dst.get_mut(j), b) {
+                *d = b;
             }
         });
         at += PART as u8;
