@@ -891,12 +891,13 @@ impl<C: ConfigSource> Controller<C> {
     /// Every output's level now.
     pub fn outputs(&self) -> OutputLevels {
         // The blink phase read once for both lights.
-        let blink = self.blinker.is_on();
-        let light = |i: usize| match self.lights[i] {
-            LightMode::Off => false,
-            LightMode::On => true,
-            LightMode::Blink => blink,
-        };
+        // Off (0) is never lit, On (1) always, Blink (2) in the on phase: one mask test (no
+        // three-way match per light: flash).
+        let lit = 1 | (self.blinker.is_on() as u8) << 1;
+        let light = |i: usize| self.lights[i] as u8 & lit != 0;
+        const _: () = assert!(
+            LightMode::Off as u8 == 0 && LightMode::On as u8 == 1 && LightMode::Blink as u8 == 2
+        );
         OutputLevels {
             duty: self.duty,
             switches: [
