@@ -722,16 +722,18 @@ impl<C: ConfigSource> Controller<C> {
 
     /// The status byte without its latched error.
     fn status_active(&self) -> Status {
-        let mut s = Status::empty();
-        s.set(Status::CANNON_READY, self.cannon_ready());
-        s.set(Status::LASER_ON, self.laser_lit());
-        s.set(Status::IR_ON, self.ir);
-        s.set(Status::FRONT_LIGHT_ON, self.lights[0] != LightMode::Off);
-        s.set(Status::REAR_LIGHT_ON, self.lights[1] != LightMode::Off);
-        s.set(Status::BATTERY_RELAY, self.relay());
-        s.set(Status::ERROR_STATE, self.battery.fault());
-        s.set(Status::EMERGENCY_STOP, self.estop);
-        s
+        // Each flag or-ed in where it is set (no clearing of a bit already clear: flash).
+        let flag = |on: bool, f: Status| if on { f.bits() } else { 0 };
+        Status::from_bits_retain(
+            flag(self.cannon_ready(), Status::CANNON_READY)
+                | flag(self.laser_lit(), Status::LASER_ON)
+                | flag(self.ir, Status::IR_ON)
+                | flag(self.lights[0] != LightMode::Off, Status::FRONT_LIGHT_ON)
+                | flag(self.lights[1] != LightMode::Off, Status::REAR_LIGHT_ON)
+                | flag(self.relay(), Status::BATTERY_RELAY)
+                | flag(self.battery.fault(), Status::ERROR_STATE)
+                | flag(self.estop, Status::EMERGENCY_STOP),
+        )
     }
 
     /// The status byte (spec §5, PROTOCOL.md §4).
