@@ -917,11 +917,12 @@ impl<C: ConfigSource> Controller<C> {
     pub fn apply(&self, hw: &mut impl Hardware) {
         // One call per motor and per output rather than loops over `Motor::ALL` and
         // `Output::ALL`: on AVR the arrays would be constants copied to the stack or SRAM.
-        let [left, right, rotate, elevate] = self.duty;
-        hw.drive(Motor::Left, left);
-        hw.drive(Motor::Right, right);
-        hw.drive(Motor::Rotate, rotate);
-        hw.drive(Motor::Elevate, elevate);
+        // Each duty read just before its call (not all four first: on AVR they would be held
+        // in saved registers across the calls, flash).
+        hw.drive(Motor::Left, self.duty[0]);
+        hw.drive(Motor::Right, self.duty[1]);
+        hw.drive(Motor::Rotate, self.duty[2]);
+        hw.drive(Motor::Elevate, self.duty[3]);
         let levels = self.outputs();
         let mut set = |o| hw.set(o, levels.output(o));
         set(Output::Laser);
