@@ -534,12 +534,13 @@ impl<C: ConfigSource> Controller<C> {
     // Not inlined, here and below where marked: one called copy is smaller on AVR.
     #[inline(never)]
     fn emergency_stop(&mut self, now: Instant) {
+        // The pulse cut first: `now` is not kept across the zeroing below (a call on AVR).
+        self.cannon.cut(now, self.cooldown());
         self.estop = true;
         self.motion.stop();
         self.duty = [Duty::ZERO; 4];
         self.laser = false;
         self.ir = false;
-        self.cannon.cut(now, self.cooldown());
         self.lights = [LightMode::Off; 2];
         self.blinker.stop();
         #[cfg(feature = "ext")]
