@@ -346,9 +346,9 @@ impl<C: ConfigSource> Controller<C> {
     #[cfg(not(feature = "ext"))]
     #[inline(always)]
     fn take_v1(&mut self, now: Instant, frame: &RawFrame) -> Outcome {
-        let checked = wire::check_v1(self.config().address, frame.kept(), frame.len() as u8);
+        // Observed first: the check's result is not kept across the call (flash on AVR).
         self.observe(now);
-        match checked {
+        match wire::check_v1(self.config().address, frame.kept(), frame.len() as u8) {
             Err((error, e)) => {
                 self.latch_error(error);
                 Outcome::Rejected(e)
