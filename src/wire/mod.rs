@@ -858,9 +858,17 @@ pub(crate) fn check_v1(
         // The queries of protocol v1 ([`Query::accepted`]): [q], [q, x] (x ignored, or a PEC:
         // indistinguishable), [q, x, pec]; and the fire pulse, any length.
         0xE0..=0xE3 | 0xEF | 0xF0 | 0x32 => u8::MAX,
-        0x10 | 0x11 | 0x20 | 0x21 => 200,
-        0x30 | 0x31 | 0xFF => 1,
-        0x40 | 0x41 => 2,
+        0xFF => 1,
+        // The pairs 0x10/0x11, 0x20/0x21 (the axes: 200), 0x30/0x31 (1), 0x40/0x41 (2): worked
+        // out from the high nibble (no compare a code, and no lookup table in SRAM).
+        _ if code.wrapping_sub(0x10) & 0xCE == 0 => {
+            let pair = code.wrapping_sub(0x10) >> 4;
+            if pair < 2 {
+                200
+            } else {
+                pair - 1
+            }
+        }
         _ => return Err((ErrorCode::UnknownCode, DecodeError::UnknownCode(code))),
     };
     // Queries (0xE0..=0xFE here) take their code alone, everything else a data byte.
