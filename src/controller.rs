@@ -391,8 +391,9 @@ impl<C: ConfigSource> Controller<C> {
             return false;
         }
         match code {
-            0x30 => self.laser = data != 0,
-            0x31 => self.ir = data != 0,
+            // `check_v1` let only 0 and 1 through: bit 0 is the switch (no compare: flash).
+            0x30 => self.laser = data & 1 != 0,
+            0x31 => self.ir = data & 1 != 0,
             0x32 if data == 0 => {}
             0x32 => {
                 self.cannon.poll(now, self.cooldown());
