@@ -346,9 +346,9 @@ impl<C: ConfigSource> Controller<C> {
     #[cfg(not(feature = "ext"))]
     #[inline(always)]
     fn take_v1(&mut self, now: Instant, frame: &RawFrame) -> Outcome {
-        let checked = wire::check_v1(self.config().address, frame.kept(), frame.len() as u8);
+        // Observed first: the check's result is not kept across the call (flash on AVR).
         self.observe(now);
-        match checked {
+        match wire::check_v1(self.config().address, frame.kept(), frame.len() as u8) {
             Err((error, e)) => {
                 self.latch_error(error);
                 Outcome::Rejected(e)
@@ -391,8 +391,9 @@ impl<C: ConfigSource> Controller<C> {
             return false;
         }
         match code {
-            0x30 => self.laser = data != 0,
-            0x31 => self.ir = data != 0,
+            // `check_v1` let only 0 and 1 through: bit 0 is the switch (no compare: flash).
+            0x30 => self.laser = data & 1 != 0,
+            0x31 => self.ir = data & 1 != 0,
             0x32 if data == 0 => {}
             0x32 => {
                 self.cannon.poll(now, self.cooldown());
@@ -534,12 +535,13 @@ impl<C: ConfigSource> Controller<C> {
     // Not inlined, here and below where marked: one called copy is smaller on AVR.
     #[inline(never)]
     fn emergency_stop(&mut self, now: Instant) {
+        // The pulse cut first: `now` is not kept across the zeroing below (a call on AVR).
+        self.cannon.cut(now, self.cooldown());
         self.estop = true;
         self.motion.stop();
         self.duty = [Duty::ZERO; 4];
         self.laser = false;
         self.ir = false;
-        self.cannon.cut(now, self.cooldown());
         self.lights = [LightMode::Off; 2];
         self.blinker.stop();
         #[cfg(feature = "ext")]
@@ -722,16 +724,18 @@ impl<C: ConfigSource> Controller<C> {
 
     /// The status byte without its latched error.
     fn status_active(&self) -> Status {
-        let mut s = Status::empty();
-        s.set(Status::CANNON_READY, self.cannon_ready());
-        s.set(Status::LASER_ON, self.laser_lit());
-        s.set(Status::IR_ON, self.ir);
-        s.set(Status::FRONT_LIGHT_ON, self.lights[0] != LightMode::Off);
-        s.set(Status::REAR_LIGHT_ON, self.lights[1] != LightMode::Off);
-        s.set(Status::BATTERY_RELAY, self.relay());
-        s.set(Status::ERROR_STATE, self.battery.fault());
-        s.set(Status::EMERGENCY_STOP, self.estop);
-        s
+        // Each flag or-ed in where it is set (no clearing of a bit already clear: flash).
+        let flag = |on: bool, f: Status| if on { f.bits() } else { 0 };
+        Status::from_bits_retain(
+            flag(self.cannon_ready(), Status::CANNON_READY)
+                | flag(self.laser_lit(), Status::LASER_ON)
+                | flag(self.ir, Status::IR_ON)
+                | flag(self.lights[0] != LightMode::Off, Status::FRONT_LIGHT_ON)
+                | flag(self.lights[1] != LightMode::Off, Status::REAR_LIGHT_ON)
+                | flag(self.relay(), Status::BATTERY_RELAY)
+                | flag(self.battery.fault(), Status::ERROR_STATE)
+                | flag(self.estop, Status::EMERGENCY_STOP),
+        )
     }
 
     /// The status byte (spec §5, PROTOCOL.md §4).
@@ -891,12 +895,13 @@ impl<C: ConfigSource> Controller<C> {
     /// Every output's level now.
     pub fn outputs(&self) -> OutputLevels {
         // The blink phase read once for both lights.
-        let blink = self.blinker.is_on();
-        let light = |i: usize| match self.lights[i] {
-            LightMode::Off => false,
-            LightMode::On => true,
-            LightMode::Blink => blink,
-        };
+        // Off (0) is never lit, On (1) always, Blink (2) in the on phase: one mask test (no
+        // three-way match per light: flash).
+        let lit = 1 | (self.blinker.is_on() as u8) << 1;
+        let light = |i: usize| self.lights[i] as u8 & lit != 0;
+        const _: () = assert!(
+            LightMode::Off as u8 == 0 && LightMode::On as u8 == 1 && LightMode::Blink as u8 == 2
+        );
         OutputLevels {
             duty: self.duty,
             switches: [
@@ -914,11 +919,12 @@ impl<C: ConfigSource> Controller<C> {
     pub fn apply(&self, hw: &mut impl Hardware) {
         // One call per motor and per output rather than loops over `Motor::ALL` and
         // `Output::ALL`: on AVR the arrays would be constants copied to the stack or SRAM.
-        let [left, right, rotate, elevate] = self.duty;
-        hw.drive(Motor::Left, left);
-        hw.drive(Motor::Right, right);
-        hw.drive(Motor::Rotate, rotate);
-        hw.drive(Motor::Elevate, elevate);
+        // Each duty read just before its call (not all four first: on AVR they would be held
+        // in saved registers across the calls, flash).
+        hw.drive(Motor::Left, self.duty[0]);
+        hw.drive(Motor::Right, self.duty[1]);
+        hw.drive(Motor::Rotate, self.duty[2]);
+        hw.drive(Motor::Elevate, self.duty[3]);
         let levels = self.outputs();
         let mut set = |o| hw.set(o, levels.output(o));
         set(Output::Laser);
