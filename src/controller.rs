@@ -625,16 +625,12 @@ impl<C: ConfigSource> Controller<C> {
             // By index into the speeds where they are, not over `Motor::ALL` or a copy (on AVR
             // either is an array on the stack).
             let speeds = self.motion.speeds();
-            let mut i = 0;
-            while i < 4 {
-                let threshold = if i < 2 {
-                    self.config().track_threshold
-                } else {
-                    self.config().turret_threshold
-                };
+            let (track, turret) = (self.config().track_threshold, self.config().turret_threshold);
+            let mut i = 0u8;
+            for (duty, &speed) in self.duty.iter_mut().zip(speeds) {
+                let threshold = if i < 2 { track } else { turret };
                 // The deadband (`scale::deadband`), then the duty of what is left.
-                let speed = speeds[i];
-                self.duty[i] = if speed.magnitude() < threshold {
+                *duty = if speed.magnitude() < threshold {
                     Duty::ZERO
                 } else {
                     duty_of(speed, multiplier, divisor)
