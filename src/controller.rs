@@ -613,10 +613,10 @@ impl<C: ConfigSource> Controller<C> {
             }
         }
         // The supervisor's verdict on the motor tick's lateness, taken before the tick moves
-        // its schedule on (its one byte, not the lateness, kept to the end of the pass).
+        // its schedule on; nothing else in the pass changes it, so the feed at the end reads it
+        // back from the supervisor (no byte kept across the pass).
         let timeout = Duration::from_millis(self.config().watchdog_timeout_ms as u32);
-        let feed = self
-            .supervisor
+        self.supervisor
             .may_feed(lateness(self.motor_next, now), timeout);
         let motor_interval = Duration::from_millis(self.config().motor_interval_ms as u32);
         if poll_schedule(&mut self.motor_next, now, motor_interval) {
@@ -625,7 +625,10 @@ impl<C: ConfigSource> Controller<C> {
             // By index into the speeds where they are, not over `Motor::ALL` or a copy (on AVR
             // either is an array on the stack).
             let speeds = self.motion.speeds();
-            let (track, turret) = (self.config().track_threshold, self.config().turret_threshold);
+            let (track, turret) = (
+                self.config().track_threshold,
+                self.config().turret_threshold,
+            );
             let mut i = 0u8;
             for (duty, &speed) in self.duty.iter_mut().zip(speeds) {
                 let threshold = if i < 2 { track } else { turret };
@@ -661,7 +664,7 @@ impl<C: ConfigSource> Controller<C> {
             Some(BatteryEvent::FaultCleared) | None => {}
         }
         self.apply(hw);
-        if feed {
+        if !self.supervisor.stalled() {
             hw.feed();
         }
     }
