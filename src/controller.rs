@@ -629,8 +629,8 @@ impl<C: ConfigSource> Controller<C> {
                 self.config().track_threshold,
                 self.config().turret_threshold,
             );
-            let mut i = 0u8;
-            for (duty, &speed) in self.duty.iter_mut().zip(speeds) {
+            // A `u8` count (a `usize` one or a zipped array of thresholds is longer on AVR).
+            for ((duty, &speed), i) in self.duty.iter_mut().zip(speeds).zip(0u8..) {
                 let threshold = if i < 2 { track } else { turret };
                 // The deadband (`scale::deadband`), then the duty of what is left.
                 *duty = if speed.magnitude() < threshold {
@@ -638,7 +638,6 @@ impl<C: ConfigSource> Controller<C> {
                 } else {
                     duty_of(speed, multiplier, divisor)
                 };
-                i += 1;
             }
         }
         // Both in one assignment: on AVR the fields of one struct are stored together.
