@@ -34,7 +34,6 @@ const OCR0B: *mut u8 = 0x48 as *mut u8;
 const MCUSR: *mut u8 = 0x54 as *mut u8;
 const WDTCSR: *mut u8 = 0x60 as *mut u8;
 const ADCL: *mut u8 = 0x78 as *mut u8;
-const ADCH: *mut u8 = 0x79 as *mut u8;
 const ADCSRA: *mut u8 = 0x7A as *mut u8;
 const ADMUX: *mut u8 = 0x7C as *mut u8;
 const DIDR0: *mut u8 = 0x7E as *mut u8;
@@ -225,11 +224,13 @@ impl BatteryAdc for Board {
         while rd(ADCSRA) & ADSC != 0 {} // the conversion started at boot, if still running
         wr(ADCSRA, ADC_START);
         while rd(ADCSRA) & ADSC != 0 {}
-        let lo = rd(ADCL);
+        // ADCL and ADCH in one 16-bit load, which the AVR backend does low byte first (`lds`
+        // 0x78, then 0x79), as the ADC needs (reading ADCL locks ADCH until it is read).
         // Right-adjusted: ADCH holds the top two of the ten bits, its others read 0. Masked, so
         // the compiler sees that every reading is in range (`AdcRaw::new` is always `Some`).
-        let hi = rd(ADCH) & 0x03;
-        AdcRaw::new(u16::from_le_bytes([lo, hi]))
+        // SAFETY: ADCL and ADCH, the ADC's data register (ADCL at the lower address).
+        let raw = unsafe { read_volatile(ADCL as *const u16) };
+        AdcRaw::new(raw & 0x3FF)
     }
 }
 
