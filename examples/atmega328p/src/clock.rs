@@ -11,7 +11,6 @@ use hull_controller::Instant;
 const TCCR1A: *mut u8 = 0x80 as *mut u8;
 const TCCR1B: *mut u8 = 0x81 as *mut u8;
 const TCNT1L: *mut u8 = 0x84 as *mut u8;
-const TCNT1H: *mut u8 = 0x85 as *mut u8;
 
 /// The millisecond clock.
 pub struct Clock {
@@ -22,13 +21,11 @@ pub struct Clock {
 }
 
 fn tcnt1() -> u16 {
+    // TCNT1L and TCNT1H in one 16-bit load, which the AVR backend does low byte first (`lds`
+    // 0x84, then 0x85).
     // SAFETY: Timer1 registers; low byte first latches the high byte (TEMP). No interrupt
     // handler touches a 16-bit Timer1 register, so TEMP cannot be clobbered in between.
-    unsafe {
-        let lo = read_volatile(TCNT1L);
-        let hi = read_volatile(TCNT1H);
-        u16::from_le_bytes([lo, hi])
-    }
+    unsafe { read_volatile(TCNT1L as *const u16) }
 }
 
 impl Clock {
