@@ -615,10 +615,10 @@ impl<C: ConfigSource> Controller<C> {
             }
         }
         // The supervisor's verdict on the motor tick's lateness, taken before the tick moves
-        // its schedule on (its one byte, not the lateness, kept to the end of the pass).
+        // its schedule on; nothing else in the pass changes it, so the feed at the end reads it
+        // back from the supervisor (no byte kept across the pass).
         let timeout = Duration::from_millis(self.config().watchdog_timeout_ms as u32);
-        let feed = self
-            .supervisor
+        self.supervisor
             .may_feed(lateness(self.motor_next, now), timeout);
         let motor_interval = Duration::from_millis(self.config().motor_interval_ms as u32);
         if poll_schedule(&mut self.motor_next, now, motor_interval) {
@@ -627,21 +627,19 @@ impl<C: ConfigSource> Controller<C> {
             // By index into the speeds where they are, not over `Motor::ALL` or a copy (on AVR
             // either is an array on the stack).
             let speeds = self.motion.speeds();
-            let mut i = 0;
-            while i < 4 {
-                let threshold = if i < 2 {
-                    self.config().track_threshold
-                } else {
-                    self.config().turret_threshold
-                };
+            let (track, turret) = (
+                self.config().track_threshold,
+                self.config().turret_threshold,
+            );
+            // A `u8` count (a `usize` one or a zipped array of thresholds is longer on AVR).
+            for ((duty, &speed), i) in self.duty.iter_mut().zip(speeds).zip(0u8..) {
+                let threshold = if i < 2 { track } else { turret };
                 // The deadband (`scale::deadband`), then the duty of what is left.
-                let speed = speeds[i];
-                self.duty[i] = if speed.magnitude() < threshold {
+                *duty = if speed.magnitude() < threshold {
                     Duty::ZERO
                 } else {
                     duty_of(speed, multiplier, divisor)
                 };
-                i += 1;
             }
         }
         // Both in one assignment: on AVR the fields of one struct are stored together.
@@ -667,7 +665,7 @@ impl<C: ConfigSource> Controller<C> {
             Some(BatteryEvent::FaultCleared) | None => {}
         }
         self.apply(hw);
-        if feed {
+        if !self.supervisor.stalled() {
             hw.feed();
         }
     }
