@@ -9,6 +9,8 @@
 #
 # AVR_BUDGET_GATE=0 prints the budget table but does not fail on an exceeded budget (the
 # emulation suite must still pass, and a report that cannot run still fails). Default: 1.
+# AVR_BUDGET_ALLOW=isr,... (read by the report) lets the v1 build exceed those budgets only.
+# AVR_EXT_BUDGET_GATE=1 gates the `ext` build too (default 0: printed only).
 #
 # Needs: nightly with rust-src (pinned by examples/atmega328p/rust-toolchain.toml), gcc-avr,
 # avr-libc, binutils-avr (linker); for the harness: libclang-dev libelf-dev zlib1g-dev
@@ -43,12 +45,15 @@ if [ "$what" = all ] || [ "$what" = test ]; then
   (cd "$harness" && cargo +stable test --release) || status=1
 fi
 if [ "$what" = all ] || [ "$what" = report ]; then
-  # The budgets are for the protocol v1 build; the build with the extensions is reported
-  # against the same budgets (issue 4), gated the same way.
+  # The budgets are for the protocol v1 build (AVR_BUDGET_ALLOW lists budgets it may still
+  # exceed); the build with the extensions is reported against the same budgets (issue 4) and
+  # gated only with AVR_EXT_BUDGET_GATE=1.
   for elf in "$HULL_ELF" "$HULL_EXT_ELF"; do
     rc=0
+    elf_gate=$gate
+    if [ "$elf" = "$HULL_EXT_ELF" ]; then elf_gate=${AVR_EXT_BUDGET_GATE:-0}; fi
     "$harness/target/release/report" "$elf" || rc=$?
-    if [ "$rc" = 1 ] && [ "$gate" = 0 ]; then
+    if [ "$rc" = 1 ] && [ "$elf_gate" = 0 ]; then
       echo "avr-report: $elf: budgets exceeded (AVR_BUDGET_GATE=0: reported, not failed)" >&2
     elif [ "$rc" != 0 ]; then
       status=1

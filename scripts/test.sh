@@ -60,9 +60,11 @@ if want boards; then
   (cd examples/simavr-harness && cargo +stable fmt -- --check \
      && cargo +stable clippy --release --all-targets -- -D warnings)
   say "ATmega328P firmware: build, emulation suite in simavr, budget report"
-  # AVR_BUDGET_GATE=0: print the budget table without failing on it (see issue 3's notes:
-  # the budgets are not met yet). The emulation suite itself must pass.
-  AVR_BUDGET_GATE=${AVR_BUDGET_GATE:-0} bash scripts/avr-report.sh
+  # The v1 build fails CI on every budget it meets (flash, RAM, stretch, E-stop latency, no
+  # core::fmt); the interrupt average (198 against 150, issue 3) is printed, not failed, until it
+  # is met. The `ext` build's table is printed, not gated (issue 4).
+  AVR_BUDGET_GATE=${AVR_BUDGET_GATE:-1} AVR_BUDGET_ALLOW=${AVR_BUDGET_ALLOW:-isr} \
+    bash scripts/avr-report.sh
 fi
 
 say "all stages passed: ${stages[*]}"

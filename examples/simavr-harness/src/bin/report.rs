@@ -5,6 +5,7 @@
 //! E-stop latency > 1 ms).
 //!
 //! usage: report [FW.elf]   (default `$HULL_ELF`, else the release build of ../atmega328p)
+//! `AVR_BUDGET_ALLOW=isr,...` lets those budgets be exceeded without exit 1 (still printed).
 //! `REPORT_EVERY_TX=1` also prints every transaction measured (stderr): its average, then TWI
 //! status:cycles per interrupt.
 //!
@@ -208,10 +209,10 @@ fn main() {
         h.stack_use().1
     };
 
-    let mut fails: Vec<String> = Vec::new();
-    let mut check = |ok: bool, what: String| {
+    let mut fails: Vec<(&str, String)> = Vec::new();
+    let mut check = |key: &'static str, ok: bool, what: String| {
         if !ok {
-            fails.push(what);
+            fails.push((key, what));
         }
         if ok {
             "ok"
@@ -226,6 +227,7 @@ fn main() {
     println!("| measure | budget | 100 kHz | 400 kHz | |");
     println!("|---|---|---|---|---|");
     let f_ok = check(
+        "flash",
         flash <= FLASH_BUDGET,
         format!(
             "flash {flash} B > {FLASH_BUDGET} B (+{})",
@@ -234,6 +236,7 @@ fn main() {
     );
     println!("| flash (.text {text} + .data {data}) | ≤ {FLASH_BUDGET} B | {flash} B | {flash} B | {f_ok} |");
     let r_ok = check(
+        "ram",
         ram <= RAM_BUDGET,
         format!(
             "static RAM {ram} B > {RAM_BUDGET} B (+{})",
@@ -244,6 +247,7 @@ fn main() {
     println!("| stack high-water (not budgeted) | | {stack} B | {stack} B | |");
     let (a, b) = (&speeds[0], &speeds[1]);
     let i_ok = check(
+        "isr",
         a.isr_avg_worst <= ISR_BUDGET && b.isr_avg_worst <= ISR_BUDGET,
         format!(
             "TWI ISR average per transaction {:.1} / {:.1} cycles > {ISR_BUDGET}",
@@ -256,6 +260,7 @@ fn main() {
     );
     println!("| TWI ISR cycles per interrupt, all transactions / longest single run | | {:.1} / {} | {:.1} / {} | |", a.isr_avg_all, a.isr_max, b.isr_avg_all, b.isr_max);
     let s_ok = check(
+        "stretch",
         a.stretch_max <= STRETCH_BUDGET && b.stretch_max <= STRETCH_BUDGET,
         format!(
             "max SCL stretch {} (status 0x{:02X}) / {} (status 0x{:02X}) cycles > {STRETCH_BUDGET}",
@@ -267,6 +272,7 @@ fn main() {
         a.stretch_max, a.stretch_status, b.stretch_max, b.stretch_status
     );
     let e_ok = check(
+        "estop",
         a.estop_us <= ESTOP_BUDGET_US && b.estop_us <= ESTOP_BUDGET_US,
         format!(
             "FF 00 -> duty 0 {:.0} / {:.0} us > 1 ms",
@@ -291,7 +297,10 @@ fn main() {
         }
     );
     if !fmt_syms.is_empty() {
-        fails.push(format!("core::fmt linked: {} symbols", fmt_syms.len()));
+        fails.push((
+            "fmt",
+            format!("core::fmt linked: {} symbols", fmt_syms.len()),
+        ));
     }
     println!("\nISR = 4 (interrupt response) + vector entry .. RETI; stretch = TWINT set .. TWCR write + 4.");
     println!(
@@ -302,13 +311,25 @@ fn main() {
         "Worst transaction (TWI status:cycles per interrupt): 100 kHz {}; 400 kHz {}.",
         a.worst_tx, b.worst_tx
     );
+    // AVR_BUDGET_ALLOW: budgets (flash, ram, isr, stretch, estop, fmt; comma-separated) that
+    // may be exceeded without failing, for a budget still being worked on; every other one
+    // fails the report.
+    let allow = std::env::var("AVR_BUDGET_ALLOW").unwrap_or_default();
+    let allowed = |k: &str| allow.split(',').any(|a| a.trim() == k);
     if fails.is_empty() {
         println!("\nall budgets met");
     } else {
         println!("\nover budget:");
-        for f in &fails {
-            println!("- {f}");
+        for (k, f) in &fails {
+            let note = if allowed(k) {
+                " (allowed: AVR_BUDGET_ALLOW)"
+            } else {
+                ""
+            };
+            println!("- {f}{note}");
         }
-        std::process::exit(1);
+        if fails.iter().any(|(k, _)| !allowed(k)) {
+            std::process::exit(1);
+        }
     }
 }
