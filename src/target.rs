@@ -210,13 +210,15 @@ impl Default for Responses {
     }
 }
 
-/// `dst[at..at + N] = src`, in a `const fn`.
-const fn put<const N: usize>(dst: &mut [u8; SNAPSHOT], at: u8, src: &[u8; N]) {
+/// `dst` with `dst[at..at + N] = src`, in a `const fn` (by value: `&mut` in a `const fn` needs
+/// Rust 1.83, and the crate's MSRV is 1.81).
+const fn put<const N: usize>(mut dst: [u8; SNAPSHOT], at: u8, src: &[u8; N]) -> [u8; SNAPSHOT] {
     let mut i = 0;
     while i < N {
         dst[at as usize + i] = src[i];
         i += 1;
     }
+    dst
 }
 
 impl Responses {
@@ -242,14 +244,14 @@ impl Responses {
         b[at::EPOCH as usize] = self.error_epoch;
         b[at::STATUS as usize] = self.status.bits();
         b[at::STATUS as usize + 1] = self.status_cleared.bits();
-        put(&mut b, at::BATTERY, &self.battery);
-        put(&mut b, at::POSITION, &self.position);
+        b = put(b, at::BATTERY, &self.battery);
+        b = put(b, at::POSITION, &self.position);
         b[at::CANNON as usize] = self.cannon;
-        put(&mut b, at::GPS, &self.gps);
-        put(&mut b, at::ALL_SENSORS, &self.all_sensors);
+        b = put(b, at::GPS, &self.gps);
+        b = put(b, at::ALL_SENSORS, &self.all_sensors);
         #[cfg(feature = "ext")]
         {
-            put(&mut b, at::EXT, &self.ext);
+            b = put(b, at::EXT, &self.ext);
             b[at::EXT_LEN as usize] = self.ext_len;
         }
         b
@@ -312,8 +314,9 @@ enum Phase {
 /// The bus target. See the module docs.
 ///
 /// Laid out for an 8-bit interrupt: both snapshots are one flat byte array, and an open read
-/// is three 8-bit indices into the served snapshot (next byte, end, start), so serving a byte is one indexed
-/// load; its PEC is complete (address bytes included) from the moment the read opens.
+/// is three 8-bit indices into the served snapshot (next byte, end, start), so serving a byte
+/// is one indexed load; its PEC is complete (address bytes included) from the moment the read
+/// opens.
 #[derive(Debug, Clone, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Target {
@@ -325,12 +328,13 @@ pub struct Target {
     write_pec: Pec,
     selected: Query,
     read_query: Query,
-    /// Index in the served snapshot of the read's next byte; one past `read_end` and on, 0x00 padding
-    /// (saturates at 255).
+    /// Index in the served snapshot of the read's next byte; one past `read_end` and on, 0x00
+    /// padding (saturates at 255).
     read_at: u8,
     /// Index in the served snapshot one past the read's response: the PEC byte's position.
     read_end: u8,
-    /// Index in the served snapshot of the read's first byte (`read_at` still there: nothing served).
+    /// Index in the served snapshot of the read's first byte (`read_at` still there: nothing
+    /// served).
     read_start: u8,
     /// PEC of the read so far, address bytes included.
     read_pec: Pec,
@@ -621,7 +625,8 @@ impl Target {
         self.byte_at(self.read_at, self.read_pec)
     }
 
-    /// The byte a read serves at index `i` of `bufs`, with `pec` the read's PEC so far.
+    /// The byte a read serves at index `i` of the served snapshot, with `pec` the read's PEC so
+    /// far.
     #[inline(always)]
     fn byte_at(&self, i: u8, pec: Pec) -> u8 {
         let end = self.read_end;
@@ -848,7 +853,7 @@ impl Target {
     pub fn flip(&mut self) {
         // Short (a board calls it with interrupts off): an open read's indices are relative to
         // the served snapshot and every response keeps its place, so only an extension
-        // response, whose length is the snapshot's, is looked up again.
+        // response, whose length is the snapshot's, takes the new length.
         self.active = if self.active == 0 { SNAPSHOT as u8 } else { 0 };
         self.status_was_read = self.notes.status_read.is_some();
         if !self.sealed {

@@ -11,7 +11,7 @@
 //!    cycles from vector entry, 31 from TWINT, whatever the state.
 //! 2. **Handler** (your `fn(Event)`): runs with SCL already released and interrupts still off.
 //!    It consumes the [`Event`] and calls [`set_tx`] with the byte the next read request will
-//!    transmit. The [`twi_slave_interrupt!`] macro compiles it into three bodies, and the front
+//!    transmit. The [`twi_slave_interrupt!`] macro compiles it into four bodies, and the front
 //!    end dispatches on the status:
 //!    - a byte received (0x80–0x98), a byte sent (0xB8, and 0xA8 while [`read_ready`] is set)
 //!      and own address + W while [`read_ready`] is set (0x60, [`Event::StartWriteReady`]) each

@@ -176,15 +176,10 @@ fn bytes(r: &Responses) -> &[u8; SNAPSHOT] {
     unsafe { &*core::ptr::from_ref(r).cast::<[u8; SNAPSHOT]>() }
 }
 
-/// Bytes staged per critical section: 2 keeps this critical section shorter than the others
-/// (with 4 it was the longest, and an SCL stretch behind it reached 98 cycles; with 2, 88–94).
-const PART: usize = 2;
-// `stage` copies a part as two bytes by hand.
-const _: () = assert!(PART == 2);
-
-/// Copies `r` into the target's staging snapshot (`Target::staging`) [`PART`] bytes per
-/// critical section, reads going on from the current snapshot between them: a byte copy at an
-/// offset, one loop instead of `Target::stage`'s per-field arms (flash).
+/// Copies `r` into the target's staging snapshot (`Target::staging`) 2 bytes per critical
+/// section, reads going on from the current snapshot between them. Two bytes keep this critical
+/// section shorter than the others (with 4 it was the longest, and an SCL stretch behind it
+/// reached 98 cycles; with 2, 88–94).
 #[inline(never)]
 fn stage(r: &Responses) {
     let src = bytes(r);
@@ -204,7 +199,7 @@ fn stage(r: &Responses) {
                 *d = b;
             }
         });
-        at += PART as u8;
+        at += 2;
     }
     // The target's own bytes of the staged snapshot, so that the flip need not fill them in.
     TARGET.with(|bus| bus.target.seal());
@@ -293,8 +288,8 @@ fn main() -> ! {
 /// Renders the responses and installs them; returns whether the install is still owed (the
 /// bus was busy). Every pass that ticked or changed something renders and installs, without
 /// comparing with the last snapshot (a compare and a kept copy cost more flash than staging an
-/// unchanged one, which takes the main loop about 40 µs a millisecond). Not inlined, like
-/// `start_bus`: the new snapshot lives in this function's stack frame, not the main loop's.
+/// unchanged one). Not inlined: the new snapshot lives in this function's stack frame, not the
+/// main loop's.
 #[inline(never)]
 fn publish(ctl: &mut Controller<Fixed<Board328>>) -> bool {
     let r = ctl.render();
