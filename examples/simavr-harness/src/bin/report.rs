@@ -73,6 +73,14 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
         (vec![0x21, 120], 0),
         (vec![0xFF, 0], 0),
         (vec![0xFF, 1], 0),
+        // Plain reads of the selected response: the spec's Python example reads a status byte
+        // with `read_byte` after `write_byte` (two transactions), and a master may read a
+        // response again without selecting it again.
+        (vec![0xF0], 0),
+        (vec![], 1),
+        (vec![0xEF], 0),
+        (vec![], 1),
+        (vec![], 16),
     ];
     let mut per_tx: Vec<f64> = Vec::new();
     let mut worst_tx = (0.0f64, String::new());
@@ -132,7 +140,17 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
         let d = (rng(&mut seed) % 201) as u8;
         let d = if matches!(c, 0x30 | 0x40) { d % 2 } else { d };
         let (bytes, n) = if c >= 0xE0 {
-            (vec![c], 1 + (rng(&mut seed) % 16) as usize)
+            // A query written then read back in one transaction, or written alone and read
+            // in a transaction of its own (here its first read), half and half.
+            let n = 1 + (rng(&mut seed) % 16) as usize;
+            if rng(&mut seed) & 1 == 0 {
+                run(&mut h, &[c], 0);
+                h.avr.run_cycles(rng(&mut seed) as u64 % MS).unwrap();
+                h.avr.take_isr_runs();
+                (vec![], n)
+            } else {
+                (vec![c], n)
+            }
         } else {
             (vec![c, d], 0)
         };
@@ -168,7 +186,7 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
         stretch_status: worst.map_or(0, |s| s.status),
         stretch_pc: worst.map_or(0, |s| s.set_pc),
         estop_us: estop.map_or(f64::INFINITY, |c| c as f64 * 1e6 / F_CPU as f64),
-        transactions: fixed.len() + 300,
+        transactions: per_tx.len(),
         worst_tx: worst_tx.1,
     }
 }
