@@ -1,32 +1,11 @@
 //! SMBus Packet Error Code (PROTOCOL.md §5): CRC-8, polynomial 0x07, initial value 0,
 //! no reflection, no final XOR (`CRC-8/SMBUS`, check value 0xF4).
 //!
-//! Computed a nibble at a time from a 16-entry table: a 256-byte table would be copied into
-//! the ATmega328P's 2 KB of SRAM, and bit by bit costs eight shifts and tests per byte.
+//! Computed with no table (see [`Pec::update`]): a table would be copied into the ATmega328P's
+//! 2 KB of SRAM, and bit by bit costs eight shifts and tests per byte.
 
 /// The CRC-8/SMBUS polynomial, x⁸ + x² + x + 1.
 pub const POLY: u8 = 0x07;
-
-/// CRC of each high nibble `n` (as `n << 4`, then four shifts), so a byte takes two lookups.
-const NIBBLE: [u8; 16] = {
-    let mut t = [0u8; 16];
-    let mut n = 0;
-    while n < 16 {
-        let mut crc = (n as u8) << 4;
-        let mut i = 0;
-        while i < 4 {
-            crc = if crc & 0x80 != 0 {
-                (crc << 1) ^ POLY
-            } else {
-                crc << 1
-            };
-            i += 1;
-        }
-        t[n] = crc;
-        n += 1;
-    }
-    t
-};
 
 /// A running PEC over the bytes of one transaction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -40,12 +19,16 @@ impl Pec {
     }
 
     /// Feeds one byte.
+    ///
+    /// No table: with `v` the register XOR the byte, the new register is x⁸·v mod P, and
+    /// x⁸ ≡ x² + x + 1, so it is (x² + x + 1)·v: `v ^ v << 1 ^ v << 2`, plus what bits 6 and 7
+    /// of `v` carry out of the byte, folded back once more: 0x07 for bit 6, 0x09 for bit 7.
     #[inline]
     pub const fn update(self, byte: u8) -> Pec {
-        let crc = self.0 ^ byte;
-        let crc = (crc << 4) ^ NIBBLE[(crc >> 4) as usize];
-        let crc = (crc << 4) ^ NIBBLE[(crc >> 4) as usize];
-        Pec(crc)
+        let v = self.0 ^ byte;
+        let b6 = if v & 0x40 != 0 { 0x07 } else { 0 };
+        let b7 = if v & 0x80 != 0 { 0x09 } else { 0 };
+        Pec(v ^ (v << 1) ^ (v << 2) ^ b6 ^ b7)
     }
 
     /// [`Pec::update`] of `first`, then of `second`, a bit at a time in one loop: sixteen
@@ -114,7 +97,7 @@ mod tests {
     }
 
     #[test]
-    fn nibble_table_matches_bitwise() {
+    fn update_matches_bitwise() {
         fn bitwise(mut crc: u8, byte: u8) -> u8 {
             crc ^= byte;
             for _ in 0..8 {
@@ -126,9 +109,12 @@ mod tests {
             }
             crc
         }
+        // Every register value and byte.
         for crc in 0..=255u8 {
-            for byte in [0u8, 1, 0x55, 0x80, 0xAA, 0xFF, crc] {
+            for byte in 0..=255u8 {
                 assert_eq!(Pec(crc).update(byte).value(), bitwise(crc, byte));
+            }
+            for byte in [0u8, 1, 0x55, 0x80, 0xAA, 0xFF, crc] {
                 assert_eq!(
                     Pec(crc).update2_bitwise(byte, crc ^ 0x5A).value(),
                     bitwise(bitwise(crc, byte), crc ^ 0x5A)
