@@ -162,16 +162,24 @@ pub fn tx() -> u8 {
     unsafe { read_volatile(core::ptr::addr_of!(TWI_TX)) }
 }
 
-/// [`event`] for the front end's general path, which never sees 0x80–0x98 or 0xB8 (they go
-/// to their own bodies): those read as [`Event::Other`], so the handler's `Received` and
-/// `Sent` arms are not compiled into the general body a second time.
+/// [`event`] for the front end's general path, which never sees 0x80–0x98, 0xA0, 0xB8, 0xC0
+/// or 0xC8 (they go to bodies of their own): those read as [`Event::Other`], so the handler's
+/// `Received`, `Sent`, `Stop` and `ReadDone` arms are not compiled into the general body a
+/// second time.
 #[doc(hidden)]
 #[inline(always)]
 pub fn event_general(status: u8) -> Event {
     match event(status) {
-        Event::Received(_) | Event::Sent => Event::Other(0),
+        Event::Received(_) | Event::Sent | Event::Stop { .. } | Event::ReadDone => Event::Other(0),
         e => e,
     }
+}
+
+/// [`Event::Stop`] as the front end captured it (its C-ABI body of its own).
+#[doc(hidden)]
+#[inline(always)]
+pub fn event_stop() -> Event {
+    event(0xA0)
 }
 
 /// Decodes what the front end captured, given the (masked) TWI status it passes to the body.
@@ -248,6 +256,32 @@ macro_rules! twi_slave_interrupt {
                 "lds r24, {ready}",
                 "tst r24",
                 "brne 3f",
+                "rjmp 4f",
+                // Own address + W while the speculative read is ready (nothing served): a body
+                // of its own, as 0x80 and 0xB8.
+                "5:",
+                "cpi r25, 0x60",
+                "brne 4f",
+                "lds r24, {ready}",
+                "tst r24",
+                "breq 4f",
+                "pop r25",
+                "pop r24",
+                "out 0x3f, r24",
+                "pop r24",
+                "jmp {body_start}",
+                "2:",
+                "pop r25",
+                "pop r24",
+                "out 0x3f, r24",
+                "pop r24",
+                "jmp {body_rx}",
+                "3:",
+                "pop r25",
+                "pop r24",
+                "out 0x3f, r24",
+                "pop r24",
+                "jmp {body_sent}",
                 // Every other status: save the registers a C-ABI function may clobber (r24,
                 // r25 and SREG already are) and call the general body with the status in r24.
                 // This saves no register twice, unlike an `avr-interrupt` body.
@@ -266,7 +300,23 @@ macro_rules! twi_slave_interrupt {
                 "push r30",
                 "push r31",
                 "mov r24, r25",
+                // STOP / repeated START and the read's NACK: a C-ABI body each, so that they
+                // do not decode the status again.
+                "cpi r25, 0xA0",
+                "brne 6f",
+                "call {body_stop}",
+                "rjmp 8f",
+                "6:",
+                "cpi r25, 0xC0",
+                "breq 7f",
+                "cpi r25, 0xC8",
+                "brne 9f",
+                "7:",
+                "call {body_done}",
+                "rjmp 8f",
+                "9:",
                 "call {body}",
+                "8:",
                 "pop r31",
                 "pop r30",
                 "pop r27",
@@ -284,31 +334,6 @@ macro_rules! twi_slave_interrupt {
                 "out 0x3f, r24",
                 "pop r24",
                 "reti",
-                // Own address + W while the speculative read is ready (nothing served): a body
-                // of its own, as 0x80 and 0xB8.
-                "5:",
-                "cpi r25, 0x60",
-                "brne 4b",
-                "lds r24, {ready}",
-                "tst r24",
-                "breq 4b",
-                "pop r25",
-                "pop r24",
-                "out 0x3f, r24",
-                "pop r24",
-                "jmp {body_start}",
-                "2:",
-                "pop r25",
-                "pop r24",
-                "out 0x3f, r24",
-                "pop r24",
-                "jmp {body_rx}",
-                "3:",
-                "pop r25",
-                "pop r24",
-                "out 0x3f, r24",
-                "pop r24",
-                "jmp {body_sent}",
                 rx = sym $crate::twi::TWI_RX,
                 tx = sym $crate::twi::TWI_TX,
                 pins = sym $crate::twi::TWI_PINS,
@@ -316,12 +341,22 @@ macro_rules! twi_slave_interrupt {
                 body_rx = sym __twi_slave_body_rx,
                 body_sent = sym __twi_slave_body_sent,
                 body_start = sym __twi_slave_body_start,
+                body_stop = sym __twi_slave_body_stop,
+                body_done = sym __twi_slave_body_done,
                 ready = sym $crate::twi::TWI_READY,
             )
         }
 
         extern "C" fn __twi_slave_body(status: u8) {
             $handler($crate::twi::event_general(status))
+        }
+
+        extern "C" fn __twi_slave_body_stop() {
+            $handler($crate::twi::event_stop())
+        }
+
+        extern "C" fn __twi_slave_body_done() {
+            $handler($crate::twi::Event::ReadDone)
         }
 
         unsafe extern "avr-interrupt" fn __twi_slave_body_rx() {
