@@ -592,7 +592,7 @@ impl Target {
         // response is where it was.
         self.read_at = self.read_start;
         self.read_pec = self.address_pecs[1];
-        Some(self.peek_read())
+        Some(self.peek_first())
     }
 
     /// The master wrote `b`. Ignored outside a write.
@@ -764,7 +764,18 @@ impl Target {
 
     fn note_status_read(&mut self) {
         self.status_was_read = true;
-        self.notes.status_read = Some(self.served(at::EPOCH));
+        self.notes.status_read = Some(self.served_epoch());
+    }
+
+    /// The served snapshot's error epoch: a load from one of two fixed places (no bounds
+    /// check, unlike `served`).
+    #[inline(always)]
+    fn served_epoch(&self) -> u8 {
+        if self.active == 0 {
+            self.bufs[0][at::EPOCH as usize]
+        } else {
+            self.bufs[1][at::EPOCH as usize]
+        }
     }
 
     /// True once after a write closed (by STOP or repeated START) with a frame that

@@ -305,10 +305,12 @@ impl AllSensors {
 
 /// The 0xEF sequence number after `seq`: +1, wrapping from 255 to 1 (0 only after reset).
 pub const fn next_sequence(seq: u8) -> u8 {
-    if seq == u8::MAX {
+    // An increment and a test of its zero flag on AVR (this runs in the board's interrupt).
+    let next = seq.wrapping_add(1);
+    if next == 0 {
         1
     } else {
-        seq + 1
+        next
     }
 }
 
