@@ -1,24 +1,28 @@
-//! An interrupt-driven TWI (I2C) slave for the ATmega328P that releases SCL about 2 µs
-//! (31 cycles, interrupt response included) after each bus event.
+//! An interrupt-driven TWI (I2C) slave for the ATmega328P that releases SCL under 2 µs
+//! (28 cycles, interrupt response included) after each bus event.
 //!
 //! The TWI holds SCL low from the moment it sets TWINT until software clears it, so every
 //! cycle between the two is clock stretching (which the Raspberry Pi's I2C block mishandles).
 //! This driver splits the interrupt in two:
 //!
-//! 1. **Front end** (`__vector_24`, naked asm, 3 registers saved): reads TWSR and the received
-//!    byte, loads the byte to transmit — *prepared in advance* by the handler — into TWDR,
-//!    samples SDA (for the repeated-START guess below) and writes TWCR to release SCL: 24
-//!    cycles from vector entry, 31 from TWINT, whatever the state.
+//! 1. **Front end** (`__vector_24`, naked asm): keeps r24, SREG and r25 in GPIOR0–GPIOR2 (one
+//!    cycle each way, where a push and a pop take four), reads TWSR and the received byte,
+//!    loads the byte to transmit — *prepared in advance* by the handler — into TWDR, samples
+//!    SDA (for the repeated-START guess below) and writes TWCR to release SCL: 21 cycles from
+//!    vector entry, 28 from TWINT, whatever the state. **The driver owns GPIOR0, GPIOR1 and
+//!    GPIOR2**; nothing else may use them.
 //! 2. **Handler** (your `fn(Event)`): runs with SCL already released and interrupts still off.
 //!    It consumes the [`Event`] and calls [`set_tx`] with the byte the next read request will
-//!    transmit. The [`twi_slave_interrupt!`] macro compiles it into four bodies, and the front
+//!    transmit. The [`twi_slave_interrupt!`] macro compiles it into six bodies, and the front
 //!    end dispatches on the status:
 //!    - a byte received (0x80–0x98), a byte sent (0xB8, and 0xA8 while [`read_ready`] is set)
 //!      and own address + W while [`read_ready`] is set (0x60, [`Event::StartWriteReady`]) each
 //!      jump to an `extern "avr-interrupt"` body of their own. Their handler arms must call no
 //!      function: LLVM then saves only the registers they use (6 instead of 15);
 //!    - every other status: the front end saves the call-clobbered registers itself and calls
-//!      a plain `extern "C"` body with the status in r24 (no register saved twice).
+//!      a plain `extern "C"` body (no register saved twice): one for STOP / repeated START
+//!      (0xA0), one for the read's NACK (0xC0, 0xC8), and one for the rest, with the status in
+//!      r24.
 //!
 //! # The byte to transmit is always ready
 //!
@@ -38,8 +42,8 @@
 //!
 //! # Budget
 //!
-//! Always ACKs (TWEA = 1); no general call. Registers saved by the front end before it releases
-//! SCL: r24, r25, SREG.
+//! Always ACKs (TWEA = 1); no general call. Registers the front end uses before it releases
+//! SCL: r24, r25, SREG (kept in GPIOR0–GPIOR2, not on the stack).
 
 use core::ptr::{read_volatile, write_volatile};
 
@@ -226,10 +230,12 @@ macro_rules! twi_slave_interrupt {
         #[no_mangle]
         pub unsafe extern "C" fn __vector_24() {
             core::arch::naked_asm!(
-                "push r24",
+                // r24, SREG and r25 kept in GPIOR0, GPIOR1 and GPIOR2 (1 cycle each way, a
+                // push and a pop cost 4).
+                "out 0x1e, r24",
                 "in r24, 0x3f",
-                "push r24",
-                "push r25",
+                "out 0x2a, r24",
+                "out 0x2b, r25",
                 "lds r25, 0xB9",  // TWSR
                 "lds r24, 0xBB",  // TWDR: the byte received, if any
                 "sts {rx}, r24",
@@ -245,17 +251,21 @@ macro_rules! twi_slave_interrupt {
                 "sts 0xBC, r24",  // release SCL
                 // The per-byte statuses have their own bodies, which call no function and so
                 // save only the registers they use.
+                // Own address + R first: it begins every read, and a plain 1-byte read (its
+                // NACK the only other interrupt) is the costliest transaction per interrupt.
+                "cpi r25, 0xA8",  // own address + R, with the read ready: as 0xB8
+                "brne 10f",
+                "lds r24, {ready}",
+                "tst r24",
+                "brne 3f",
+                "rjmp 4f",
+                "10:",
                 "cpi r25, 0x80",
                 "brcs 5f",        // 0x60 (own address + W) with the read ready, or general
                 "cpi r25, 0xA0",  // 0x80, 0x88, 0x90, 0x98: a byte received
                 "brcs 2f",
                 "cpi r25, 0xB8",
                 "breq 3f",
-                "cpi r25, 0xA8",  // own address + R, with the read ready: as 0xB8
-                "brne 4f",
-                "lds r24, {ready}",
-                "tst r24",
-                "brne 3f",
                 "rjmp 4f",
                 // Own address + W while the speculative read is ready (nothing served): a body
                 // of its own, as 0x80 and 0xB8.
@@ -265,22 +275,22 @@ macro_rules! twi_slave_interrupt {
                 "lds r24, {ready}",
                 "tst r24",
                 "breq 4f",
-                "pop r25",
-                "pop r24",
+                "in r25, 0x2b",
+                "in r24, 0x2a",
                 "out 0x3f, r24",
-                "pop r24",
+                "in r24, 0x1e",
                 "jmp {body_start}",
                 "2:",
-                "pop r25",
-                "pop r24",
+                "in r25, 0x2b",
+                "in r24, 0x2a",
                 "out 0x3f, r24",
-                "pop r24",
+                "in r24, 0x1e",
                 "jmp {body_rx}",
                 "3:",
-                "pop r25",
-                "pop r24",
+                "in r25, 0x2b",
+                "in r24, 0x2a",
                 "out 0x3f, r24",
-                "pop r24",
+                "in r24, 0x1e",
                 "jmp {body_sent}",
                 // Every other status: save the registers a C-ABI function may clobber (r24,
                 // r25 and SREG already are) and call the general body with the status in r24.
@@ -302,19 +312,19 @@ macro_rules! twi_slave_interrupt {
                 "mov r24, r25",
                 // STOP / repeated START and the read's NACK: a C-ABI body each, so that they
                 // do not decode the status again.
-                "cpi r25, 0xA0",
-                "brne 6f",
-                "call {body_stop}",
-                "rjmp 8f",
-                "6:",
                 "cpi r25, 0xC0",
-                "breq 7f",
-                "cpi r25, 0xC8",
-                "brne 9f",
+                "brne 6f",
                 "7:",
                 "call {body_done}",
                 "rjmp 8f",
+                "6:",
+                "cpi r25, 0xA0",
+                "brne 9f",
+                "call {body_stop}",
+                "rjmp 8f",
                 "9:",
+                "cpi r25, 0xC8",
+                "breq 7b",
                 "call {body}",
                 "8:",
                 "pop r31",
@@ -329,10 +339,10 @@ macro_rules! twi_slave_interrupt {
                 "pop r18",
                 "pop r1",
                 "pop r0",
-                "pop r25",
-                "pop r24",
+                "in r25, 0x2b",
+                "in r24, 0x2a",
                 "out 0x3f, r24",
-                "pop r24",
+                "in r24, 0x1e",
                 "reti",
                 rx = sym $crate::twi::TWI_RX,
                 tx = sym $crate::twi::TWI_TX,
