@@ -328,8 +328,8 @@ pub struct Target {
     write_pec: Pec,
     selected: Query,
     read_query: Query,
-    /// Index in the served snapshot of the read's next byte; one past `read_end` and on, 0x00
-    /// padding (saturates at 255).
+    /// Index in the served snapshot of the read's next byte; `read_end` + 1 (where it stays),
+    /// 0x00 padding.
     read_at: u8,
     /// Index in the served snapshot one past the read's response: the PEC byte's position.
     read_end: u8,
@@ -645,27 +645,37 @@ impl Target {
         if self.phase != Phase::Reading {
             return;
         }
-        let i = self.read_at;
-        if i < self.read_end {
+        let (i, end) = (self.read_at, self.read_end);
+        if i < end {
             self.read_pec = self.read_pec.update(self.served(i));
         }
-        self.read_at = inc(i);
+        // As in `advance_read_sent`.
+        if i <= end {
+            self.read_at = i + 1;
+        }
     }
 
     /// [`Target::advance_read`] then [`Target::peek_read`], for a board that passes `sent`, the
     /// byte it is sending (the last [`Target::peek_read`] value), so the PEC needs no second
     /// lookup. Everything is inlined: an AVR interrupt body that calls no function saves only
     /// the registers it uses.
+    ///
+    /// For the bytes of an open read only (a board calls it when the bus says a byte of a read
+    /// was sent). Unlike [`Target::advance_read`] it does not check that a read is open, which
+    /// keeps a register and a test out of that interrupt: outside a read it moves the last
+    /// read's position and PEC, which the next read sets afresh, and changes nothing else.
     #[inline(always)]
     pub fn advance_read_sent(&mut self, sent: u8) -> u8 {
         let mut pec = self.read_pec;
-        if self.phase == Phase::Reading {
-            let i = self.read_at;
-            if i < self.read_end {
-                pec = pec.update(sent);
-                self.read_pec = pec;
-            }
-            self.read_at = inc(i);
+        let (i, end) = (self.read_at, self.read_end);
+        if i < end {
+            pec = pec.update(sent);
+            self.read_pec = pec;
+        }
+        // Up to one past the PEC byte, then 0x00 padding from there on (`end` < 255: no
+        // overflow).
+        if i <= end {
+            self.read_at = i + 1;
         }
         self.byte_at(self.read_at, pec)
     }
@@ -929,6 +939,7 @@ mod tests {
     use super::*;
     use crate::wire::Command;
     extern crate std;
+    use std::vec;
     use std::vec::Vec;
 
     fn snapshot() -> Responses {
@@ -1282,6 +1293,38 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_read_far_past_its_end_serves_zeros_and_never_wraps() {
+        // 600 bytes: past 255, where an 8-bit position would wrap into the snapshot again.
+        let r = snapshot();
+        let expected = {
+            let mut v = r.battery.to_vec();
+            let p = Pec::new()
+                .update(read_address(0x08))
+                .update_all(&r.battery)
+                .value();
+            v.push(p);
+            v.resize(600, 0);
+            v
+        };
+        let mut a = Target::new(0x08, r);
+        let mut b = Target::new(0x08, r);
+        for t in [&mut a, &mut b] {
+            write(t, &[0xE0]);
+            t.start(Direction::Read);
+        }
+        let by_read_byte: Vec<u8> = (0..600).map(|_| a.read_byte()).collect();
+        let mut sent = b.peek_read();
+        let mut by_sent = vec![sent];
+        for _ in 1..600 {
+            sent = b.advance_read_sent(sent);
+            by_sent.push(sent);
+        }
+        assert_eq!(by_read_byte, expected);
+        assert_eq!(by_sent, expected);
+        assert_eq!(a.read_remaining(), 0);
     }
 
     #[test]
