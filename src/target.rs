@@ -265,8 +265,6 @@ pub struct ReadNotes {
     /// The [`Responses::error_epoch`] of the snapshot whose status byte was last read, if one
     /// was.
     pub status_read: Option<u8>,
-    /// Reads of 0xEF completed.
-    pub all_sensors_reads: u8,
     /// Frames dropped because the queue was full.
     pub dropped: u8,
 }
@@ -393,7 +391,6 @@ impl Target {
             sequence: 0,
             notes: ReadNotes {
                 status_read: None,
-                all_sensors_reads: 0,
                 dropped: 0,
             },
             queue: [0; QUEUE * SLOT],
@@ -764,7 +761,6 @@ impl Target {
             Query::AllSensors => {
                 self.note_status_read();
                 self.sequence = next_sequence(self.sequence);
-                self.notes.all_sensors_reads = inc(self.notes.all_sensors_reads);
             }
             _ => return,
         }
@@ -1071,7 +1067,6 @@ mod tests {
             *s = bytes[15];
         }
         assert_eq!(seqs, [0, 1, 2]);
-        assert_eq!(t.take_notes().all_sensors_reads, 3);
     }
 
     #[test]
