@@ -642,14 +642,26 @@ impl Target {
         if self.phase != Phase::Reading {
             return;
         }
+        // The byte sent is the response's byte here (what `peek_read` gave); past the response
+        // `step` does not use it.
+        self.step(self.served(self.read_at));
+    }
+
+    /// Counts `sent`, the byte at the read's position, as sent: the PEC takes it if it is a
+    /// response byte, and the position moves up to one past the PEC byte, then stays there
+    /// (0x00 padding; `read_end` < 255: no overflow). Returns the PEC.
+    #[inline(always)]
+    fn step(&mut self, sent: u8) -> Pec {
+        let mut pec = self.read_pec;
         let (i, end) = (self.read_at, self.read_end);
         if i < end {
-            self.read_pec = self.read_pec.update(self.served(i));
+            pec = pec.update(sent);
+            self.read_pec = pec;
         }
-        // As in `advance_read_sent`.
         if i <= end {
             self.read_at = i + 1;
         }
+        pec
     }
 
     /// [`Target::advance_read`] then [`Target::peek_read`], for a board that passes `sent`, the
@@ -663,17 +675,7 @@ impl Target {
     /// read's position and PEC, which the next read sets afresh, and changes nothing else.
     #[inline(always)]
     pub fn advance_read_sent(&mut self, sent: u8) -> u8 {
-        let mut pec = self.read_pec;
-        let (i, end) = (self.read_at, self.read_end);
-        if i < end {
-            pec = pec.update(sent);
-            self.read_pec = pec;
-        }
-        // Up to one past the PEC byte, then 0x00 padding from there on (`end` < 255: no
-        // overflow).
-        if i <= end {
-            self.read_at = i + 1;
-        }
+        let pec = self.step(sent);
         self.byte_at(self.read_at, pec)
     }
 

@@ -878,7 +878,7 @@ pub(crate) fn check_v1(
     }
     if let (3, Some(&received)) = (len, bytes.get(2)) {
         // The PEC of [code, data] from the two bytes in hand, not over a slice, and a bit at a
-        // time (flash on AVR: the frame stays in registers, and no table lookups).
+        // time (flash on AVR: the frame stays in registers).
         let expected = Pec::new()
             .update(pec::write_address(address))
             .update2_bitwise(code, data)

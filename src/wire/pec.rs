@@ -32,8 +32,8 @@ impl Pec {
     }
 
     /// [`Pec::update`] of `first`, then of `second`, a bit at a time in one loop: sixteen
-    /// shifts and tests, no table lookups. Slower, and on AVR less code where that does not
-    /// matter (the main loop's check of a write: 18 B less than two table updates).
+    /// shifts and tests. Slower, and on AVR less code where that does not matter (the main
+    /// loop's check of a write: 34 B less than two [`Pec::update`]s).
     #[cfg(any(not(feature = "ext"), test))]
     pub(crate) const fn update2_bitwise(self, first: u8, second: u8) -> Pec {
         let mut crc = self.0 ^ first;
