@@ -407,6 +407,8 @@ impl<C: ConfigSource> Controller<C> {
             // 0x10, 0x11, 0x20, 0x21.
             _ => {
                 if let Some(w) = WireScale::new(data) {
+                    // A match, not `wire::axis_of`: with the code known to be one of these
+                    // four, 16 B less on AVR.
                     let axis = match code {
                         0x20 => Axis::Move,
                         0x21 => Axis::Turn,
@@ -1098,6 +1100,8 @@ mod tests {
         duty: [i16; 4],
         out: [bool; 6],
         feeds: u32,
+        /// The battery reads far below every threshold (a voltage fault at the first sample).
+        flat_battery: bool,
     }
     impl Motors for Board {
         fn drive(&mut self, m: Motor, d: Duty) {
@@ -1111,7 +1115,7 @@ mod tests {
     }
     impl BatteryAdc for Board {
         fn sample(&mut self) -> Option<AdcRaw> {
-            AdcRaw::new(443)
+            AdcRaw::new(if self.flat_battery { 100 } else { 443 })
         }
     }
     impl PositionSource for Board {}
@@ -1422,24 +1426,6 @@ mod tests {
     #[test]
     #[cfg(not(feature = "ext"))]
     fn the_fused_v1_path_obeys_as_decode_and_obey() {
-        struct Low;
-        impl Motors for Low {
-            fn drive(&mut self, _: Motor, _: Duty) {}
-        }
-        impl Outputs for Low {
-            fn set(&mut self, _: Output, _: bool) {}
-        }
-        impl BatteryAdc for Low {
-            fn sample(&mut self) -> Option<AdcRaw> {
-                AdcRaw::new(100)
-            }
-        }
-        impl PositionSource for Low {}
-        impl GpsSource for Low {}
-        impl Watchdog for Low {
-            fn feed(&mut self) {}
-        }
-
         let mut b = Board::default();
         let mut fresh = Controller::new(Config::DEFAULT, ResetCause::PowerOn).unwrap();
         fresh.tick(t(0), &mut b);
@@ -1451,7 +1437,13 @@ mod tests {
             c
         };
         let mut fault = Controller::new(Config::DEFAULT, ResetCause::Watchdog).unwrap();
-        fault.tick(t(0), &mut Low);
+        fault.tick(
+            t(0),
+            &mut Board {
+                flat_battery: true,
+                ..Board::default()
+            },
+        );
         assert!(fault.battery.fault() && fault.estopped());
         let states = [
             (fresh.clone(), 1),

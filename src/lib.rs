@@ -66,6 +66,23 @@ pub use config::Config;
 pub use controller::{Controller, Hull};
 pub use time::{Duration, Instant};
 
+/// xorshift32: the unit tests' reproducible pseudo-random inputs (one generator for all of them).
+#[cfg(test)]
+pub(crate) struct XorShift(pub(crate) u32);
+
+#[cfg(test)]
+impl XorShift {
+    /// The next state, which is also the value.
+    pub(crate) fn next(&mut self) -> u32 {
+        let mut x = self.0;
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        self.0 = x;
+        x
+    }
+}
+
 /// The README's Rust examples, compiled and run as doctests.
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]

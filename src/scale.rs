@@ -446,11 +446,9 @@ mod tests {
         assert_eq!(div_rem(u32::MAX, 1 << 31), (1, (1 << 31) - 1));
         assert_eq!(div_rem(7, 0), (u32::MAX, 0));
         assert_eq!(div_rem_shift(7, 0), (u32::MAX, 0));
-        let mut x: u32 = 0x9E37_79B9;
+        let mut rng = crate::XorShift(0x9E37_79B9);
         for _ in 0..20_000 {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
+            let x = rng.next();
             let n = x;
             let d = ((x.rotate_left(7) & 0x7FFF_FFFF) >> (x % 31)).max(1);
             assert_eq!(div_rem_shift(n, d), (n / d, n % d), "{n} / {d}");
@@ -466,13 +464,8 @@ mod tests {
     #[test]
     fn mul_shift_matches_the_compiler() {
         // Every `b`, for edge and random `a`; then random pairs.
-        let mut x: u32 = 0x9E37_79B9;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            x
-        };
+        let mut rng = crate::XorShift(0x9E37_79B9);
+        let mut next = || rng.next();
         let mut multiplicands = std::vec![0u32, 1, 2, 100, 255, 306_000, 177_628, u32::MAX];
         multiplicands.extend((0..8).map(|_| next()));
         for a in multiplicands {
@@ -489,11 +482,9 @@ mod tests {
 
     #[test]
     fn quotient_is_div_in_its_range() {
-        let mut x: u32 = 0x2545_F491;
+        let mut rng = crate::XorShift(0x2545_F491);
         for _ in 0..20_000 {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
+            let x = rng.next();
             let d = (x.rotate_left(11) >> (x % 32)).clamp(1, 1 << 31);
             assert_eq!(quotient(x, d), div(x, d), "{x} / {d}");
             assert_eq!(quotient_shift(x, d), div(x, d), "{x} / {d}");

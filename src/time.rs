@@ -229,12 +229,9 @@ mod tests {
                 values.push(base.wrapping_sub(e));
             }
         }
-        let mut x: u32 = 0x2545_F491;
+        let mut rng = crate::XorShift(0x2545_F491);
         for _ in 0..64 {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            values.push(x);
+            values.push(rng.next());
         }
         for &period in &[1u32, 20, 500, 2000, 65_535, 1 << 31, u32::MAX] {
             let period = Duration::from_millis(period);

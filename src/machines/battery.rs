@@ -214,13 +214,8 @@ mod tests {
 
     #[test]
     fn the_average_matches_a_kept_sum() {
-        let mut x: u32 = 0x1234_5678;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            x
-        };
+        let mut rng = crate::XorShift(0x1234_5678);
+        let mut next = || rng.next();
         for run in 0..400 {
             let mut b = BatteryMonitor::new(Duration::from_millis(1));
             let mut r = ReferenceAverage {
