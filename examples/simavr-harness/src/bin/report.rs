@@ -81,6 +81,8 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
         (vec![0xEF], 0),
         (vec![], 1),
         (vec![], 16),
+        // A quick write (address + W, then STOP): how `i2cdetect` probes 0x08 by default.
+        (vec![], 0),
     ];
     let mut per_tx: Vec<f64> = Vec::new();
     let mut worst_tx = (0.0f64, String::new());
