@@ -50,11 +50,13 @@ if [ "$what" = all ] || [ "$what" = report ]; then
   # gated only with AVR_EXT_BUDGET_GATE=1.
   for elf in "$HULL_ELF" "$HULL_EXT_ELF"; do
     rc=0
-    elf_gate=$gate
-    if [ "$elf" = "$HULL_EXT_ELF" ]; then elf_gate=${AVR_EXT_BUDGET_GATE:-0}; fi
+    elf_gate=$gate gate_var=AVR_BUDGET_GATE
+    if [ "$elf" = "$HULL_EXT_ELF" ]; then
+      elf_gate=${AVR_EXT_BUDGET_GATE:-0} gate_var=AVR_EXT_BUDGET_GATE
+    fi
     "$harness/target/release/report" "$elf" || rc=$?
     if [ "$rc" = 1 ] && [ "$elf_gate" = 0 ]; then
-      echo "avr-report: $elf: budgets exceeded (AVR_BUDGET_GATE=0: reported, not failed)" >&2
+      echo "avr-report: $elf: budgets exceeded ($gate_var=0: reported, not failed)" >&2
     elif [ "$rc" != 0 ]; then
       status=1
     fi
