@@ -14,17 +14,16 @@
 //!    code keeps the bootloader's reset flags in GPIOR0: `board::__hull_boot_flags`).
 //! 2. **Handler** (your `fn(Event)`): runs with SCL already released and interrupts still off.
 //!    It consumes the [`Event`] and calls [`set_tx`] with the byte the next read request will
-//!    transmit. The [`twi_slave_interrupt!`](crate::twi_slave_interrupt) macro compiles it into six bodies, and the front
-//!    end dispatches on the status:
-//!    - a byte received (0x80–0x98), a byte sent (0xB8, and 0xA8 while [`read_ready`] is set)
-//!      and own address + W while [`read_ready`] is set (0x60, [`Event::StartWriteReady`]) each
-//!      jump to an `extern "avr-interrupt"` body of their own. Their handler arms must call no
-//!      function: LLVM then saves only the registers they use (6 instead of 15);
-//!    - every other status: the front end saves the call-clobbered registers itself and calls
-//!      a plain `extern "C"` body (no register saved twice): one for STOP / repeated START
-//!      (0xA0), one for the read's NACK (0xC0, 0xC8), and one for the rest, with the status in
-//!      r24.
-//!
+//!    transmit. The [`twi_slave_interrupt!`](crate::twi_slave_interrupt) macro compiles it
+//!    into six plain `extern "C"` bodies, one per status group: own address + W while
+//!    [`read_ready`] is set (0x60, [`Event::StartWriteReady`]), a byte received (0x80–0x98), a
+//!    byte sent (0xB8, and 0xA8 while [`read_ready`] is set), STOP / repeated START (0xA0), the
+//!    read's NACK (0xC0, 0xC8), and the rest (with the status in r24). Before calling a body
+//!    the front end pushes only the call-clobbered registers that body may touch, as the
+//!    macro's invocation lists them (all twelve for the rest): no register is saved twice, and
+//!    none that the body leaves alone. The simavr harness checks the lists against the
+//!    disassembly.
+
 //! # The byte to transmit is always ready
 //!
 //! A slave transmitter must have the next byte in TWDR *before* it releases SCL. The front end
@@ -85,9 +84,8 @@ pub enum Event {
     /// Own address + W (0x60, or 0x68/0x70/0x78).
     StartWrite,
     /// Own address + W (0x60) while [`read_ready`] was set: the handler's speculative read is
-    /// open and has served nothing. The handler must clear [`read_ready`] and call no
-    /// function (this status then has a body of its own, which saves only the registers it
-    /// uses).
+    /// open and has served nothing. The handler must clear [`read_ready`], and should call no
+    /// function (this status has a body of its own, whose save list stays short).
     StartWriteReady,
     /// A data byte was received and acknowledged (0x80/0x88/0x90/0x98).
     Received(u8),
@@ -101,8 +99,8 @@ pub enum Event {
     StartRead,
     /// The previous byte was acknowledged (0xB8), or own address + R (0xA8) while
     /// [`read_ready`] was set: the byte from [`set_tx`] is being sent. The handler must clear
-    /// [`read_ready`] (a no-op for 0xB8) and call no function (the body for these two statuses
-    /// calls none, so it saves only the registers it uses).
+    /// [`read_ready`] (a no-op for 0xB8), and should call no function (these two statuses have
+    /// a body of their own, whose save list stays short).
     Sent,
     /// The master NACKed the last byte (0xC0/0xC8): the read is over.
     ReadDone,
@@ -221,12 +219,39 @@ pub fn data() -> u8 {
 /// Defines the TWI interrupt: the asm front end, then `$handler(event)`.
 ///
 /// `$handler: fn(Event)` runs with interrupts disabled, after SCL was released. It must call
-/// [`set_tx`] as described in the module docs, should be `#[inline(always)]`, and its
-/// [`Event::Received`] and [`Event::Sent`] arms must call nothing that is not inlined (a call
-/// makes LLVM save all call-clobbered registers in that body's prologue).
+/// [`set_tx`] as described in the module docs and should be `#[inline(always)]`.
+///
+/// Each TWI status has a C-ABI body of its own, and the front end saves, before calling it,
+/// only the call-clobbered registers that body may touch (r24 and r25 it keeps in GPIOR0 and
+/// GPIOR2 for every status). For the general body (every status not below) it saves all twelve
+/// others. For the other five bodies the invocation lists them, as the compiler allocated them
+/// for this handler:
+///
+/// ```ignore
+/// twi_slave_interrupt!(on_twi, saves {
+///     start_write: [r1],                 // Event::StartWriteReady
+///     received: [r18, r19, r26, r27],    // Event::Received
+///     sent: [r1, r18, r19, r20, r21, r26, r27], // Event::Sent
+///     read_done: [r1, r26, r27, r30, r31],      // Event::ReadDone
+///     stop: [r1, r18, r19, r20, r21, r26, r27, r30, r31], // Event::Stop
+/// });
+/// ```
+///
+/// r1 comes first when listed (the front end then clears it: C code reads it as zero). A list
+/// that misses a register the body uses corrupts the interrupted code, so check the lists
+/// against the disassembly whenever the handler or the compiler changes: the simavr harness
+/// does (`simavr-harness/src/saves.rs`, run by its tests), and its emulation tests also check
+/// at run time that every interrupt gives back every register. The arms behind these four
+/// bodies should call no function (a call makes every call-clobbered register used).
 #[macro_export]
 macro_rules! twi_slave_interrupt {
-    ($handler:path) => {
+    ($handler:path, saves {
+        start_write: [$($start:ident),* $(,)?],
+        received: [$($rx:ident),* $(,)?],
+        sent: [$($sent:ident),* $(,)?],
+        read_done: [$($done:ident),* $(,)?],
+        stop: [$($stop:ident),* $(,)?] $(,)?
+    }) => {
         #[unsafe(naked)]
         #[no_mangle]
         pub unsafe extern "C" fn __vector_24() {
@@ -250,53 +275,71 @@ macro_rules! twi_slave_interrupt {
                 "ldi r24, 0xD5",  // bus error: + TWSTO
                 "1:",
                 "sts 0xBC, r24",  // release SCL
-                // The per-byte statuses have their own bodies, which call no function and so
-                // save only the registers they use.
-                // Own address + R first: it begins every read, and a plain 1-byte read (its
-                // NACK the only other interrupt) is the costliest transaction per interrupt.
+                // Dispatch (r24 and r25 only) to a body per status, each called with its own
+                // save list (see the macro's docs). Own address + R first: it begins every
+                // read.
                 "cpi r25, 0xA8",  // own address + R, with the read ready: as 0xB8
                 "brne 10f",
                 "lds r24, {ready}",
                 "tst r24",
-                "brne 3f",
-                "rjmp 4f",
+                "brne 30f",
+                "rjmp 90f",
                 "10:",
                 "cpi r25, 0x80",
                 "brcs 5f",        // 0x60 (own address + W) with the read ready, or general
                 "cpi r25, 0xA0",  // 0x80, 0x88, 0x90, 0x98: a byte received
-                "brcs 2f",
+                "brcs 20f",
+                "breq 41f",       // STOP / repeated START
                 "cpi r25, 0xB8",
-                "breq 3f",
-                "rjmp 4f",
-                // Own address + W while the speculative read is ready (nothing served): a body
-                // of its own, as 0x80 and 0xB8.
+                "breq 30f",
+                "cpi r25, 0xC0",  // the read's NACK
+                "breq 50f",
+                "cpi r25, 0xC8",
+                "breq 50f",
+                "rjmp 90f",
                 "5:",
                 "cpi r25, 0x60",
-                "brne 4f",
+                "brne 91f",
                 "lds r24, {ready}",
                 "tst r24",
-                "breq 4f",
-                "in r25, 0x2b",
-                "in r24, 0x2a",
-                "out 0x3f, r24",
-                "in r24, 0x1e",
-                "jmp {body_start}",
-                "2:",
-                "in r25, 0x2b",
-                "in r24, 0x2a",
-                "out 0x3f, r24",
-                "in r24, 0x1e",
-                "jmp {body_rx}",
-                "3:",
-                "in r25, 0x2b",
-                "in r24, 0x2a",
-                "out 0x3f, r24",
-                "in r24, 0x1e",
-                "jmp {body_sent}",
-                // Every other status: save the registers a C-ABI function may clobber (r24,
-                // r25 and SREG already are) and call the general body with the status in r24.
-                // This saves no register twice, unlike an `avr-interrupt` body.
-                "4:",
+                "brne 60f",
+                // Branches reach 64 words: the far blocks through a jump.
+                "91:",
+                "rjmp 90f",
+                "41:",
+                "rjmp 40f",
+                // A byte sent (0xB8), or own address + R with the read ready.
+                "30:",
+                $crate::__twi_save!($($sent),*),
+                "call {body_sent}",
+                $crate::__twi_restore!([] $($sent),*),
+                "rjmp 99f",
+                // The read's NACK.
+                "50:",
+                $crate::__twi_save!($($done),*),
+                "call {body_done}",
+                $crate::__twi_restore!([] $($done),*),
+                "rjmp 99f",
+                // A byte received.
+                "20:",
+                $crate::__twi_save!($($rx),*),
+                "call {body_rx}",
+                $crate::__twi_restore!([] $($rx),*),
+                "rjmp 99f",
+                // Own address + W while the speculative read is ready (nothing served).
+                "60:",
+                $crate::__twi_save!($($start),*),
+                "call {body_start}",
+                $crate::__twi_restore!([] $($start),*),
+                "rjmp 99f",
+                // STOP / repeated START.
+                "40:",
+                $crate::__twi_save!($($stop),*),
+                "call {body_stop}",
+                $crate::__twi_restore!([] $($stop),*),
+                "rjmp 99f",
+                // Every other status: the general body, with the status in r24.
+                "90:",
                 "push r0",
                 "push r1",
                 "clr r1",
@@ -311,23 +354,7 @@ macro_rules! twi_slave_interrupt {
                 "push r30",
                 "push r31",
                 "mov r24, r25",
-                // STOP / repeated START and the read's NACK: a C-ABI body each, so that they
-                // do not decode the status again.
-                "cpi r25, 0xC0",
-                "brne 6f",
-                "7:",
-                "call {body_done}",
-                "rjmp 8f",
-                "6:",
-                "cpi r25, 0xA0",
-                "brne 9f",
-                "call {body_stop}",
-                "rjmp 8f",
-                "9:",
-                "cpi r25, 0xC8",
-                "breq 7b",
                 "call {body}",
-                "8:",
                 "pop r31",
                 "pop r30",
                 "pop r27",
@@ -340,6 +367,7 @@ macro_rules! twi_slave_interrupt {
                 "pop r18",
                 "pop r1",
                 "pop r0",
+                "99:",
                 "in r25, 0x2b",
                 "in r24, 0x2a",
                 "out 0x3f, r24",
@@ -370,16 +398,40 @@ macro_rules! twi_slave_interrupt {
             $handler($crate::twi::Event::ReadDone)
         }
 
-        unsafe extern "avr-interrupt" fn __twi_slave_body_rx() {
+        extern "C" fn __twi_slave_body_rx() {
             $handler($crate::twi::Event::Received($crate::twi::rx()))
         }
 
-        unsafe extern "avr-interrupt" fn __twi_slave_body_sent() {
+        extern "C" fn __twi_slave_body_sent() {
             $handler($crate::twi::Event::Sent)
         }
 
-        unsafe extern "avr-interrupt" fn __twi_slave_body_start() {
+        extern "C" fn __twi_slave_body_start() {
             $handler($crate::twi::Event::StartWriteReady)
         }
+    };
+}
+
+/// The pushes of a save list (r1 first, then cleared). For [`twi_slave_interrupt!`].
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __twi_save {
+    (r1 $(, $r:ident)*) => {
+        concat!("push r1\nclr r1\n", $("push ", stringify!($r), "\n",)*)
+    };
+    ($($r:ident),*) => {
+        concat!($("push ", stringify!($r), "\n",)*)
+    };
+}
+
+/// The pops of a save list, in reverse order. For [`twi_slave_interrupt!`].
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __twi_restore {
+    ([$($done:ident)*]) => {
+        concat!($("pop ", stringify!($done), "\n",)*)
+    };
+    ([$($done:ident)*] $first:ident $(, $rest:ident)*) => {
+        $crate::__twi_restore!([$first $($done)*] $($rest),*)
     };
 }

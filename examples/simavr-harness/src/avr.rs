@@ -104,6 +104,33 @@ impl IsrRun {
     }
 }
 
+/// r0–r31, then SREG without its I flag (which the interrupt response clears and RETI sets).
+pub type Regs = [u8; 33];
+
+/// An interrupt handler that returned with a register or an SREG flag other than it found
+/// them: the main loop's state corrupted ([`Avr::take_clobbers`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Clobber {
+    pub vector: u8,
+    /// TWSR & 0xF8 at entry (meaningful for the TWI vector)
+    pub twsr: u8,
+    /// Index in [`Regs`] of the first difference (32: SREG), its value at entry and at RETI.
+    pub reg: usize,
+    pub before: u8,
+    pub after: u8,
+    /// Cycle of the vector entry, and of the RETI.
+    pub enter: u64,
+    pub exit: u64,
+}
+
+/// The registers and SREG flags an interrupt must give back unchanged.
+unsafe fn regs(avr: *const ffi::avr_t) -> Regs {
+    let mut r = [0u8; 33];
+    std::ptr::copy_nonoverlapping((*avr).data, r.as_mut_ptr(), 32);
+    r[32] = (0..7).fold(0, |b, i| b | ((*avr).sreg[i] & 1) << i);
+    r
+}
+
 #[derive(Debug, Clone, Copy)]
 pub struct TwcrWrite {
     pub cycle: u64,
@@ -149,8 +176,11 @@ struct Inner {
     pending_enter: Option<u64>,
     stretches: Vec<Stretch>,
     twcr_writes: VecDeque<TwcrWrite>,
-    isr_stack: Vec<(u8, u8, u64)>,
+    /// (vector, TWSR, entry cycle, registers at entry: [`Regs`])
+    isr_stack: Vec<(u8, u8, u64, Regs)>,
     isr_runs: Vec<IsrRun>,
+    /// interrupt runs that returned with a register or SREG flag changed
+    clobbers: Vec<Clobber>,
     /// (cycle, port letter, new PORTx output value) from IOPORT_IRQ_PIN_ALL
     pin_changes: Vec<(u64, u8, u8)>,
     /// (cycle, timer '0'..'2', channel 0=A 1=B, value) from TIMER_IRQ_OUT_PWMx
@@ -260,8 +290,21 @@ unsafe extern "C" fn on_vector<const V: u8>(
         if V == TWI_VECTOR && inner.pending_set.is_some() && inner.pending_enter.is_none() {
             inner.pending_enter = Some(now);
         }
-        inner.isr_stack.push((V, twsr, now));
-    } else if let Some((vector, twsr, enter)) = inner.isr_stack.pop() {
+        inner.isr_stack.push((V, twsr, now, regs(*avr)));
+    } else if let Some((vector, twsr, enter, before)) = inner.isr_stack.pop() {
+        // RETI restores nothing but the PC and I: every register and flag is back by now
+        let after = regs(*avr);
+        if let Some(reg) = (0..33).find(|&i| before[i] != after[i]) {
+            inner.clobbers.push(Clobber {
+                vector,
+                twsr,
+                reg,
+                before: before[reg],
+                after: after[reg],
+                enter,
+                exit: now,
+            });
+        }
         // `now` is the start of RETI (cycles are added after an instruction): +4 for RETI
         inner.isr_runs.push(IsrRun {
             vector,
@@ -745,6 +788,11 @@ impl Avr {
     }
     pub fn take_isr_runs(&mut self) -> Vec<IsrRun> {
         std::mem::take(&mut self.inner().isr_runs)
+    }
+    /// Interrupt runs since the last call that returned with a register or SREG flag changed
+    /// (a handler that does not save what it uses). [`crate::Hull`] checks it when dropped.
+    pub fn take_clobbers(&mut self) -> Vec<Clobber> {
+        std::mem::take(&mut self.inner().clobbers)
     }
 
     // ---- I2C master --------------------------------------------------------------------------

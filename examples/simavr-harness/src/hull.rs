@@ -68,6 +68,22 @@ pub struct Hull {
     bss_end: u16,
 }
 
+/// Every run of the firmware checks that its interrupt handlers give back every register and
+/// SREG flag as they found them (the TWI front end saves only what each body may use): a
+/// `Hull` dropped with a clobber on record panics, so every test and the report fail on one.
+impl Drop for Hull {
+    fn drop(&mut self) {
+        let clobbers = self.avr.take_clobbers();
+        if !clobbers.is_empty() && !std::thread::panicking() {
+            panic!(
+                "{} interrupt run(s) changed a register or SREG flag (index 32 = SREG); first: {:02x?}",
+                clobbers.len(),
+                clobbers[0]
+            );
+        }
+    }
+}
+
 impl Hull {
     /// Loads `elf`, puts the default battery on ADC0 and runs until the firmware's clock runs.
     pub fn new(elf: &Path, scl_hz: u32) -> Hull {

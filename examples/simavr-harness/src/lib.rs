@@ -5,6 +5,7 @@
 //! - [`hull`]: the firmware's pin map, clock and main-loop synchronisation.
 //! - [`script`]: the virtual hull's script language against the emulated firmware.
 //! - [`elf`]: symbol addresses and section sizes from the ELF.
+//! - [`saves`]: the TWI front end's register saves checked against the disassembly.
 //!
 //! Binaries: `hull-script` (play scripts), `report` (the budget report). Tests: `tests/`.
 //!
@@ -14,4 +15,5 @@
 pub mod avr;
 pub mod elf;
 pub mod hull;
+pub mod saves;
 pub mod script;

@@ -15,7 +15,6 @@
 //! most 2 bytes and switched in with one flip.
 #![no_std]
 #![no_main]
-#![feature(abi_avr_interrupt)]
 #![feature(asm_experimental_arch)]
 #![feature(optimize_attribute)]
 
@@ -123,16 +122,22 @@ fn on_twi(ev: Event) {
         // Repeated START: the target closes the write and opens the read, as one combined
         // transaction (its PEC covers the write).
         Event::Stop { repeated: true } => bus.speculate(),
-        Event::Stop { repeated: false } | Event::ReadDone | Event::BusError => {
+        Event::ReadDone => {
             // At a read's end the next (speculative) read is the same query's, and no write
-            // closes, so there is no E-stop to apply. (Not in a read: as a STOP.)
-            if ev == Event::ReadDone {
-                if let Some(first) = t.reopen_read() {
-                    twi::set_read_ready(true);
-                    twi::set_tx(first);
-                    return;
-                }
+            // closes, so there is no E-stop to apply. This arm calls no function (its body
+            // saves only the registers it uses).
+            if let Some(first) = t.reopen_read() {
+                twi::set_read_ready(true);
+                twi::set_tx(first);
+            } else {
+                // A NACK with no read open (the TWI and the target disagree; it does not
+                // happen): the transaction is dropped, as after an I2C timeout. With no read
+                // ready, the next own address + R or + W opens its transaction afresh.
+                t.abandon();
+                twi::set_read_ready(false);
             }
+        }
+        Event::Stop { repeated: false } | Event::BusError => {
             if ev == Event::BusError {
                 t.abandon();
             } else {
@@ -144,7 +149,31 @@ fn on_twi(ev: Event) {
     }
 }
 
-hull_atmega328p::twi_slave_interrupt!(on_twi);
+// The call-clobbered registers the per-byte bodies use, as the compiler allocated them for
+// `on_twi` (the front end saves only these; the harness checks the lists against the
+// disassembly of each build).
+#[cfg(not(feature = "ext"))]
+hull_atmega328p::twi_slave_interrupt!(
+    on_twi,
+    saves {
+        start_write: [r1],
+        received: [r18, r19, r26, r27],
+        sent: [r1, r18, r19, r20, r21, r26, r27],
+        read_done: [r1, r26, r27, r30, r31],
+        stop: [r1, r0, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31],
+    }
+);
+#[cfg(feature = "ext")]
+hull_atmega328p::twi_slave_interrupt!(
+    on_twi,
+    saves {
+        start_write: [r1],
+        received: [r18, r19, r26, r27],
+        sent: [r1, r18, r19, r20, r21, r26, r27],
+        read_done: [r1, r18, r26, r27, r30, r31],
+        stop: [r1, r0, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31],
+    }
+);
 
 /// Main-loop passes started (wrapping). The emulation harness waits on it; one byte of RAM.
 #[no_mangle]

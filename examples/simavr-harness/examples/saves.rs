@@ -1,0 +1,23 @@
+//! Prints each TWI body's save list and the registers it uses (see `simavr_harness::saves`).
+//!
+//!     cargo run --release --example saves -- path/to/hull.elf
+
+use simavr_harness::hull::default_elf;
+use simavr_harness::saves::check;
+
+fn main() {
+    let elf = std::env::args()
+        .nth(1)
+        .map(Into::into)
+        .unwrap_or_else(default_elf);
+    for b in check(&elf, "__vector_24").unwrap_or_else(|e| panic!("{e}")) {
+        let name = b.body.rsplit("___twi_slave_").next().unwrap_or(&b.body);
+        println!(
+            "{name:12} saves {:?}{} uses {:?} {}",
+            b.saved,
+            if b.r1_cleared { " (r1 cleared)" } else { "" },
+            b.used,
+            if b.ok() { "ok" } else { "MISSING" }
+        );
+    }
+}
