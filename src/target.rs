@@ -74,9 +74,7 @@ impl RawFrame {
         if let Some(slot) = self.bytes.get_mut(len as usize) {
             *slot = b;
         }
-        // Not `saturating_add`: on AVR this compare-and-increment is half its code (this runs
-        // in the board's byte-received interrupt). Not `inc` either: here its form costs that
-        // interrupt 12 more cycles.
+        // Not `saturating_add`: on AVR this compare-and-increment is half its code.
         if len != u8::MAX {
             self.len = len + 1;
         }
@@ -288,17 +286,26 @@ fn patch(snapshot: &mut [u8; SNAPSHOT], status_was_read: bool, sequence: u8) {
     snapshot[at::ALL_SENSORS as usize + AllSensors::SEQUENCE_INDEX] = sequence;
 }
 
-/// Frames the target holds for the main loop (a power of two).
+/// Frames the target holds for the main loop.
 pub const QUEUE: usize = 4;
-const _: () = assert!(QUEUE.is_power_of_two() && QUEUE * SLOT <= 256);
 
-/// Bytes of one queue slot.
+/// Bytes of one queue slot: the five bytes a [`RawFrame`] keeps, then its length.
 const SLOT: usize = MAX_FRAME + 2;
 
-/// Offset of queue slot `i` (taken modulo [`QUEUE`]).
+/// Bytes of the queue's ring: [`QUEUE`] slots and one more, the one the open write is received
+/// into (never a queued frame's).
+const RING: usize = (QUEUE + 1) * SLOT;
+const _: () = assert!(RING < 256);
+
+/// The offset of the slot after the one at `at` in the ring.
 #[inline(always)]
-const fn slot(i: u8) -> usize {
-    ((i & (QUEUE as u8 - 1)) * SLOT as u8) as usize
+const fn next_slot(at: u8) -> u8 {
+    let n = at + SLOT as u8;
+    if n as usize >= RING {
+        0
+    } else {
+        n
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -321,7 +328,9 @@ pub struct Target {
     address: u8,
     phase: Phase,
     transaction: u8,
-    rx: RawFrame,
+    /// Bytes the open write has sent (saturating at 255); they are received straight into
+    /// the ring's free slot (at `queue_tail`), the first [`SLOT`] - 1 of them kept.
+    rx_len: u8,
     /// PEC of the write part so far (address byte included).
     write_pec: Pec,
     selected: Query,
@@ -347,10 +356,14 @@ pub struct Target {
     status_was_read: bool,
     sequence: u8,
     notes: ReadNotes,
-    /// The queued frames, [`SLOT`] bytes each (the five bytes of a [`RawFrame`], then its
-    /// length), flat: a slot's offset is computed in 8 bits (cheap on AVR).
-    queue: [u8; QUEUE * SLOT],
+    /// The ring of queued frames, [`SLOT`] bytes each (the five bytes of a [`RawFrame`], then
+    /// its length), flat: offsets are 8-bit (cheap on AVR). `queue_head` is the oldest frame's
+    /// offset, `queue_tail` the free slot after the newest, where the open write is received:
+    /// closing it queues it in place, with no copy. With one slot more than [`QUEUE`], the free
+    /// slot is never a queued frame's.
+    queue: [u8; RING],
     queue_head: u8,
+    queue_tail: u8,
     queue_len: u8,
     /// The PEC of the write address byte alone, and of the read address byte alone.
     address_pecs: [Pec; 2],
@@ -374,10 +387,7 @@ impl Target {
             address,
             phase: Phase::Idle,
             transaction: 0,
-            rx: RawFrame {
-                bytes: [0; MAX_FRAME + 1],
-                len: 0,
-            },
+            rx_len: 0,
             write_pec: Pec::new(),
             selected: Query::Status,
             read_query: Query::Status,
@@ -393,8 +403,9 @@ impl Target {
                 status_read: None,
                 dropped: 0,
             },
-            queue: [0; QUEUE * SLOT],
+            queue: [0; RING],
             queue_head: 0,
+            queue_tail: 0,
             queue_len: 0,
             address_pecs: [
                 Pec::new().update(write_address(address)),
@@ -555,7 +566,7 @@ impl Target {
     #[inline(always)]
     fn begin_write(&mut self) {
         self.phase = Phase::Writing;
-        self.rx.len = 0;
+        self.rx_len = 0;
         self.write_pec = self.address_pecs[0];
     }
 
@@ -596,7 +607,23 @@ impl Target {
     #[inline]
     pub fn write(&mut self, b: u8) {
         if self.phase == Phase::Writing {
-            self.rx.push(b);
+            // Into the ring's free slot (its first `SLOT - 1` bytes); the rest are counted.
+            let len = self.rx_len;
+            if (len as usize) < SLOT - 1 {
+                // 8-bit: the ring is shorter than 256 bytes.
+                if let Some(slot) = self
+                    .queue
+                    .get_mut(self.queue_tail.wrapping_add(len) as usize)
+                {
+                    *slot = b;
+                }
+            }
+            // Not `saturating_add`: on AVR this compare-and-increment is half its code (this
+            // runs in the board's byte-received interrupt). Not `inc` either: its form cost that
+            // interrupt 12 more cycles.
+            if len != u8::MAX {
+                self.rx_len = len + 1;
+            }
             self.write_pec = self.write_pec.update(b);
         }
     }
@@ -711,8 +738,8 @@ impl Target {
     }
 
     fn close_write(&mut self) {
-        let len = self.rx.len;
-        self.rx.len = 0;
+        let len = self.rx_len;
+        self.rx_len = 0;
         // What `wire::decode` would make of the frame, without decoding it (which keeps the
         // board's interrupt short): only a query code decodes to `Select`; `[q]` and `[q, x]`
         // always do, `[q, x, pec]` when its PEC is right, which is when the PEC of the whole
@@ -724,7 +751,18 @@ impl Target {
         // where the first bytes call for it (this runs in the board's interrupt).
         let write_pec = self.write_pec;
         let pec_right = || len == 3 && (cfg!(fuzzing) || write_pec.value() == 0);
-        if let Some(q) = Query::accepted(self.rx.bytes[0]) {
+        // The frame was received into the ring's free slot: queuing it is storing its length
+        // and moving the tail on.
+        let tail = self.queue_tail;
+        let Some(slot) = self
+            .queue
+            .get_mut(tail as usize..)
+            .and_then(|q| q.first_chunk_mut::<SLOT>())
+        else {
+            return;
+        };
+        let (first, second) = (slot[0], slot[1]);
+        if let Some(q) = Query::accepted(first) {
             if len <= 2 || pec_right() {
                 self.selected = q;
             }
@@ -733,23 +771,14 @@ impl Target {
             self.notes.dropped = inc(self.notes.dropped);
             return;
         }
-        let tail = slot(self.queue_head.wrapping_add(self.queue_len));
-        let rx = &self.rx.bytes;
-        if let Some(q) = self
-            .queue
-            .get_mut(tail..)
-            .and_then(|q| q.first_chunk_mut::<SLOT>())
-        {
-            // Byte by byte: on AVR a `memcpy` call costs more than the copy.
-            let [a, b, c, d, e] = *rx;
-            *q = [a, b, c, d, e, len];
-            self.queue_len += 1;
-        }
+        slot[SLOT - 1] = len;
+        self.queue_tail = next_slot(tail);
+        self.queue_len += 1;
         // What `wire::decode` makes `Command::EmergencyStop` of: `[FF, 00]`, or `[FF, 00, pec]`
         // when its PEC is right (the write's running PEC is 0, as for a query above). The
         // controller obeys it even when PEC is required and whatever its state. Only a frame
         // queued for the controller is flagged, so the board and the controller agree.
-        if rx[0] == u8::from(Code::EmergencyStop) && rx[1] == 0 && (len == 2 || pec_right()) {
+        if first == u8::from(Code::EmergencyStop) && second == 0 && (len == 2 || pec_right()) {
             self.estop = 1;
         }
     }
@@ -806,18 +835,18 @@ impl Target {
         if self.queue_len == 0 {
             return None;
         }
-        // Byte by byte, as in `close_write`: on AVR a `memcpy` call costs more than the copy,
+        // Byte by byte: on AVR a `memcpy` call costs more than the copy,
         // and this runs with interrupts off.
-        let h = slot(self.queue_head);
+        let h = self.queue_head;
         let f = self
             .queue
-            .get(h..)
+            .get(h as usize..)
             .and_then(|q| q.first_chunk::<SLOT>())
             .map(|&[a, b, c, d, e, len]| RawFrame {
                 bytes: [a, b, c, d, e],
                 len,
             });
-        self.queue_head = self.queue_head.wrapping_add(1) & (QUEUE as u8 - 1);
+        self.queue_head = next_slot(h);
         self.queue_len -= 1;
         f
     }
@@ -917,7 +946,7 @@ impl Target {
 
     /// Abandons the open transaction (after an I2C timeout): its partial write is dropped.
     pub fn abandon(&mut self) {
-        self.rx.len = 0;
+        self.rx_len = 0;
         self.phase = Phase::Idle;
     }
 
@@ -1083,6 +1112,66 @@ mod tests {
             n += 1;
         }
         assert_eq!(n, QUEUE);
+    }
+
+    #[test]
+    fn frames_are_kept_across_the_ring_and_while_a_write_is_open() {
+        // The open write is received into the ring's free slot: taking frames meanwhile, and
+        // going round the ring many times, loses or mixes nothing.
+        let mut t = Target::new(0x08, snapshot());
+        let mut next = 0u8;
+        let mut expect = std::collections::VecDeque::new();
+        for round in 0..40u8 {
+            t.start(Direction::Write);
+            t.write(0x20);
+            // the main loop takes a frame while this write is open
+            if round % 3 == 0 {
+                assert_eq!(
+                    t.take_frame().map(|f| f.kept().to_vec()),
+                    expect.pop_front()
+                );
+            }
+            t.write(next);
+            t.stop();
+            expect.push_back(vec![0x20, next]);
+            next = next.wrapping_add(7);
+            // a long write (counted, its first five bytes kept) and a probe in between
+            if round % 5 == 0 {
+                write(&mut t, &[0x30, 1, 2, 3, 4, 5, 6]);
+                expect.push_back(vec![0x30, 1, 2, 3, 4]);
+                write(&mut t, &[]);
+            }
+            while expect.len() > 2 {
+                let f = t.take_frame().unwrap();
+                assert_eq!(Some(f.kept().to_vec()), expect.pop_front());
+                if f.kept()[0] == 0x30 {
+                    assert_eq!(f.len(), 7);
+                }
+            }
+        }
+        while let Some(e) = expect.pop_front() {
+            assert_eq!(t.take_frame().map(|f| f.kept().to_vec()), Some(e));
+        }
+        assert_eq!(t.take_frame(), None);
+        assert_eq!(t.take_notes().dropped, 0);
+    }
+
+    #[test]
+    fn a_full_queue_drops_the_new_frame_and_keeps_the_old() {
+        let mut t = Target::new(0x08, snapshot());
+        for i in 0..QUEUE as u8 {
+            write(&mut t, &[0x20, i]);
+        }
+        // the dropped write still selects (its query) but is not queued
+        write(&mut t, &[0xE1]);
+        assert_eq!(t.selected(), Query::Position);
+        write(&mut t, &[0xFF, 0]);
+        assert!(!t.take_estop(), "a dropped E-stop frame is not flagged");
+        assert_eq!(t.take_notes().dropped, 2);
+        for i in 0..QUEUE as u8 {
+            assert_eq!(t.take_frame().unwrap().kept(), &[0x20, i]);
+        }
+        assert_eq!(t.take_frame(), None);
     }
 
     /// Every byte of every query's read (response, PEC, one 0), but those that reads
