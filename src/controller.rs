@@ -348,7 +348,7 @@ impl<C: ConfigSource> Controller<C> {
     fn take_v1(&mut self, now: Instant, frame: &RawFrame) -> Outcome {
         // Observed first: the check's result is not kept across the call (flash on AVR).
         self.observe(now);
-        match wire::check_v1(self.config().address, frame.kept(), frame.len() as u8) {
+        match wire::check_v1(frame.kept(), frame.len() as u8) {
             Err((error, e)) => {
                 self.latch_error(error);
                 Outcome::Rejected(e)

@@ -286,6 +286,11 @@ fn patch(snapshot: &mut [u8; SNAPSHOT], status_was_read: bool, sequence: u8) {
     snapshot[at::ALL_SENSORS as usize + AllSensors::SEQUENCE_INDEX] = sequence;
 }
 
+/// PEC framing (PROTOCOL.md §5) is an extension: with `ext`, a read serves its PEC byte after
+/// the response and a write's PEC is checked; protocol v1 (without `ext`) has neither, and
+/// serves 0x00 right after the response.
+const PEC: bool = cfg!(feature = "ext");
+
 /// Frames the target holds for the main loop.
 pub const QUEUE: usize = 4;
 
@@ -553,12 +558,15 @@ impl Target {
                 self.read_query = self.selected;
                 self.aim_read();
                 // A plain read's PEC starts with the read address byte (precomputed); a
-                // combined one's covers the write too.
-                self.read_pec = if combined {
-                    self.write_pec.update(read_address(self.address))
-                } else {
-                    self.address_pecs[1]
-                };
+                // combined one's covers the write too. PEC is an extension (PROTOCOL.md §5):
+                // protocol v1 reads have none.
+                if PEC {
+                    self.read_pec = if combined {
+                        self.write_pec.update(read_address(self.address))
+                    } else {
+                        self.address_pecs[1]
+                    };
+                }
             }
         }
     }
@@ -567,7 +575,9 @@ impl Target {
     fn begin_write(&mut self) {
         self.phase = Phase::Writing;
         self.rx_len = 0;
-        self.write_pec = self.address_pecs[0];
+        if PEC {
+            self.write_pec = self.address_pecs[0];
+        }
     }
 
     /// START + W (own address, write) while the open transaction is a read that has served no
@@ -599,7 +609,9 @@ impl Target {
         // `read_query` is still `selected` (no write came since the read opened), and its
         // response is where it was.
         self.read_at = self.read_start;
-        self.read_pec = self.address_pecs[1];
+        if PEC {
+            self.read_pec = self.address_pecs[1];
+        }
         Some(self.peek_first())
     }
 
@@ -624,7 +636,9 @@ impl Target {
             if len != u8::MAX {
                 self.rx_len = len + 1;
             }
-            self.write_pec = self.write_pec.update(b);
+            if PEC {
+                self.write_pec = self.write_pec.update(b);
+            }
         }
     }
 
@@ -656,7 +670,7 @@ impl Target {
         let end = self.read_end;
         if i < end {
             self.served(i)
-        } else if i == end {
+        } else if PEC && i == end {
             pec.value()
         } else {
             0
@@ -681,7 +695,7 @@ impl Target {
     fn step(&mut self, sent: u8) -> Pec {
         let mut pec = self.read_pec;
         let (i, end) = (self.read_at, self.read_end);
-        if i < end {
+        if PEC && i < end {
             pec = pec.update(sent);
             self.read_pec = pec;
         }
@@ -707,12 +721,13 @@ impl Target {
     }
 
     /// Bytes of the current read still to come before the 0x00 padding: the rest of the
-    /// response and its PEC byte; 0 outside a read. A board with a transmit FIFO fills this many.
+    /// response and (with `ext`) its PEC byte; 0 outside a read. A board with a transmit FIFO
+    /// fills this many.
     pub fn read_remaining(&self) -> usize {
         if self.phase != Phase::Reading {
             return 0;
         }
-        (self.read_end as usize + 1).saturating_sub(self.read_at as usize)
+        (self.read_end as usize + PEC as usize).saturating_sub(self.read_at as usize)
     }
 
     /// [`Target::peek_read`] then [`Target::advance_read`]. Outside a read, 0x00.
@@ -750,7 +765,7 @@ impl Target {
         // A three-byte frame's last byte is a right PEC. A closure, so it is only evaluated
         // where the first bytes call for it (this runs in the board's interrupt).
         let write_pec = self.write_pec;
-        let pec_right = || len == 3 && (cfg!(fuzzing) || write_pec.value() == 0);
+        let pec_right = || PEC && len == 3 && (cfg!(fuzzing) || write_pec.value() == 0);
         // The frame was received into the ring's free slot: queuing it is storing its length
         // and moving the tail on.
         let tail = self.queue_tail;
@@ -986,6 +1001,16 @@ mod tests {
         }
     }
 
+    /// The PEC byte a read serves after its response: `pec` with `ext`, 0x00 (the padding)
+    /// in protocol v1, which has no PEC.
+    fn pec_byte(pec: u8) -> u8 {
+        if PEC {
+            pec
+        } else {
+            0
+        }
+    }
+
     fn write(t: &mut Target, bytes: &[u8]) {
         t.start(Direction::Write);
         for &b in bytes {
@@ -1018,7 +1043,7 @@ mod tests {
                 3,
                 4,
                 5,
-                Pec::new().update(0x11).update_all(&[1, 2, 3, 4, 5]).value(),
+                pec_byte(Pec::new().update(0x11).update_all(&[1, 2, 3, 4, 5]).value()),
                 0
             ]
         );
@@ -1046,9 +1071,9 @@ mod tests {
         assert_eq!(t.read_remaining(), 0);
         write(&mut t, &[0xE1]);
         t.start(Direction::Read);
-        assert_eq!(t.read_remaining(), 5);
+        assert_eq!(t.read_remaining(), 4 + PEC as usize);
         t.read_byte();
-        assert_eq!(t.read_remaining(), 4);
+        assert_eq!(t.read_remaining(), 3 + PEC as usize);
         for _ in 0..6 {
             t.read_byte();
         }
@@ -1074,7 +1099,7 @@ mod tests {
         let pec = Pec::new()
             .update_all(&[0x10, 0xE1, 0x11, 6, 7, 8, 9])
             .value();
-        assert_eq!(got, [6, 7, 8, 9, pec]);
+        assert_eq!(got, [6, 7, 8, 9, pec_byte(pec)]);
     }
 
     #[test]
@@ -1391,7 +1416,7 @@ mod tests {
                 .update(read_address(0x08))
                 .update_all(&r.battery)
                 .value();
-            v.push(p);
+            v.push(pec_byte(p));
             v.resize(600, 0);
             v
         };
@@ -1446,7 +1471,8 @@ mod tests {
             let mut t = Target::new(0x08, snapshot());
             write(&mut t, &frame);
             assert_eq!(t.selected() == Query::Position, decoded);
-            assert_eq!(decoded, pec_ok);
+            // PEC framing is an extension: without `ext` a three-byte frame never selects.
+            assert_eq!(decoded, PEC && pec_ok);
         }
     }
 
@@ -1499,7 +1525,7 @@ mod tests {
                 wire::decode(0x08, f).map(|f| f.command),
                 Ok(Command::EmergencyStop)
             ))[..3],
-            [true, true, false]
+            [true, PEC, false]
         );
         // closed by a repeated START too
         let mut t = Target::new(0x08, snapshot());

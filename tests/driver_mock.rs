@@ -1208,6 +1208,12 @@ fn a_v1_controller_reports_no_version_and_probing_makes_extension_calls_unsuppor
     );
     d.tracks_move(pct(50)).unwrap();
     assert_eq!(d.battery().unwrap().centivolts, 1201);
+    // PEC is an extension too: with it on, v1 calls are refused, and nothing is sent.
+    d.enable_pec(true);
+    assert_eq!(d.status().map(|_| ()), unsupported(cap::PEC));
+    assert_eq!(d.tracks_move(pct(50)), unsupported(cap::PEC));
+    assert_eq!(d.battery().map(|_| ()), unsupported(cap::PEC));
+    d.enable_pec(false);
     d.destroy().done();
 }
 

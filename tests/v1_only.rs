@@ -1,13 +1,13 @@
 //! The core built without the `ext` feature (`cargo test --no-default-features`): protocol v1
 //! exactly, as the ATmega328P firmware's budget build runs it. Every extension code is an
-//! unknown command (ignored, error latched, PROTOCOL.md §4), the selection stays, and the
-//! v1 framing, PEC included (PROTOCOL.md §1, §5), is unchanged.
+//! unknown command (ignored, error latched, PROTOCOL.md §4), the selection stays, and there is
+//! no PEC framing (PROTOCOL.md §5 is an extension, the spec's "Checksum Byte").
 #![cfg(not(feature = "ext"))]
 
 use hull_controller::hw::*;
 use hull_controller::scale::*;
 use hull_controller::target::{BusEvent, Direction};
-use hull_controller::wire::{pec, Code, Pec};
+use hull_controller::wire::{pec, Code};
 use hull_controller::{Config, Hull, Instant};
 
 #[derive(Default)]
@@ -95,23 +95,25 @@ fn every_extension_code_is_an_unknown_command() {
 }
 
 #[test]
-fn v1_commands_and_queries_work_with_and_without_pec() {
+fn v1_has_no_pec_framing() {
     let mut h = hull();
     let now = Instant::from_millis(0);
     h.write(now, &[0x30, 1]);
     assert!(h.hw().laser);
+    // `[cmd, data, pec]`, its PEC right: a write of the wrong length, ignored, error 2.
     let p = pec::of_write(A, &[0x30, 0]);
     h.write(now, &[0x30, 0, p]);
-    assert!(!h.hw().laser, "a v1 write with its PEC");
-    h.write(now, &[0x30, 1, p ^ 1]);
-    assert!(!h.hw().laser, "a wrong PEC is rejected");
-    let status = query(&mut h, 0xF0, 1)[0];
-    assert_eq!(status & ERROR_STATE, ERROR_STATE);
-    // Past the end of a response: its PEC, then 0x00 (PROTOCOL.md §1).
-    let got = query(&mut h, 0xE0, 7);
-    let want = Pec::new().update(A << 1 | 1).update_all(&got[..5]).value();
-    assert_eq!(got[5], want);
-    assert_eq!(got[6], 0);
+    assert!(h.hw().laser, "a v1 write with a PEC byte is not obeyed");
+    let all = query(&mut h, 0xEF, 16);
+    assert_eq!(all[14], 2, "last error = wrong frame length");
+    assert_eq!(all[0] & ERROR_STATE, ERROR_STATE);
+    // A query with a PEC byte does not select either: the selection is still 0xEF.
+    let q = pec::of_write(A, &[0xE0, 0]);
+    h.write(now, &[0xE0, 0, q]);
+    assert_eq!(read(&mut h, 16)[..14], all[..14], "still 0xEF's response");
+    // Past the end of a response: 0x00 at once, no PEC byte.
+    let got = query(&mut h, 0xE0, 8);
+    assert_eq!(got[5..], [0, 0, 0]);
     // The battery reading is there after the first check.
     assert_ne!(u16::from_le_bytes([got[0], got[1]]), 0);
 }

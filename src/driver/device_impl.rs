@@ -149,6 +149,11 @@ impl<P: Pacing> Core<P> {
             || payload
                 .first()
                 .is_some_and(|&c| crate::wire::Code::from(c).pec_always());
+        if self.pec {
+            // The optional PEC is an extension: a v1 controller takes a PEC byte for a wrong
+            // length. (The 16-bit codes' own PEC comes with their extension.)
+            self.require(Capabilities::PEC)?;
+        }
         let len = payload.len() + with_pec as usize;
         let dst = out.buf.get_mut(..len).ok_or(Error::InvalidInputData)?;
         for (d, &b) in dst.iter_mut().zip(payload) {
@@ -168,6 +173,10 @@ impl<P: Pacing> Core<P> {
         self.check_address()?;
         if len > MAX_READ {
             return Err(Error::InvalidInputData);
+        }
+        if self.pec {
+            // A v1 controller serves no PEC byte (0x00 follows the response).
+            self.require(Capabilities::PEC)?;
         }
         Ok(len + self.pec as usize)
     }
@@ -315,6 +324,10 @@ macro_rules! driver {
             /// on a mismatch. The controller accepts writes with and without PEC, unless its
             /// PEC-mandatory option is on (`set_pec_required`, which turns the driver's PEC
             /// on): then turning it off here gets every write but queries and `FF 00` rejected.
+            /// PEC is an extension: a plain v1 controller has none (it takes a PEC byte for a
+            /// frame of the wrong length), so once a `probe` found no
+            /// [`Capabilities::PEC`], every call with PEC on returns [`Error::Unsupported`]
+            /// and sends nothing.
             pub fn enable_pec(&mut self, on: bool) {
                 self.core.pec = on;
             }

@@ -724,7 +724,11 @@ pub(crate) const fn axis_of(code: u8) -> Axis {
     }
 }
 
-/// The codes that take exactly one data byte (plus an optional PEC) in this build.
+/// PEC framing (PROTOCOL.md §5, the spec's "Checksum Byte" future extension) is part of the
+/// extensions: without `ext`, a frame with a PEC byte is a frame of the wrong length.
+const PEC_FRAMING: bool = cfg!(feature = "ext");
+
+/// The codes that take exactly one data byte (plus an optional PEC, with `ext`) in this build.
 const fn takes_one_byte(code: u8) -> bool {
     // 0x10, 0x11 turret; 0x20, 0x21 tracks; 0x30 laser, 0x31 IR, 0x32 fire; 0x40, 0x41 lights;
     // 0xFF E-stop; with `ext` also 0x33 arm, 0x60 PEC mandatory, 0x62 arming required.
@@ -736,8 +740,9 @@ const fn takes_one_byte(code: u8) -> bool {
 
 /// Decodes one write received at `address` (PROTOCOL.md §1–2, §5).
 ///
-/// Without the `ext` feature only protocol v1's codes decode (with their optional PEC); the
-/// extension codes ([`Code::is_extension`]) are [`DecodeError::UnknownCode`].
+/// Without the `ext` feature only protocol v1 decodes: the spec's codes, without PEC framing
+/// (a `[cmd, data, pec]` frame is [`DecodeError::WrongLength`]), and the extension codes
+/// ([`Code::is_extension`]) are [`DecodeError::UnknownCode`].
 ///
 /// ```
 /// use hull_controller::wire::{decode, Axis, Command, Percent};
@@ -768,10 +773,10 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
         };
     }
     if let Some(query) = Query::accepted(code) {
-        // [q], [q, x] (x ignored, or a PEC: indistinguishable), [q, x, pec].
+        // [q], [q, x] (x ignored, or a PEC: indistinguishable), [q, x, pec] (`ext`).
         let pec = match len {
             1 | 2 => false,
-            3 => check_pec(address, bytes, 2)?,
+            3 if PEC_FRAMING => check_pec(address, bytes, 2)?,
             _ => return Err(wrong_length),
         };
         return Ok(Frame {
@@ -787,10 +792,10 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
     if !takes_one_byte(code) {
         return Err(DecodeError::UnknownCode(code));
     }
-    // Every other known code takes exactly one data byte, plus an optional PEC.
+    // Every other known code takes exactly one data byte, plus an optional PEC (`ext`).
     let pec = match len {
         2 => false,
-        3 => check_pec(address, bytes, 2)?,
+        3 if PEC_FRAMING => check_pec(address, bytes, 2)?,
         _ => return Err(wrong_length),
     };
     let data = rest.first().copied().unwrap_or(0);
@@ -842,11 +847,7 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
 /// with `data` 0 for a write without a data byte; the empty write (a probe) is `Ok((0, 0))`, as
 /// the read pointer `[0x00]` is. [`v1_command`] is the command [`decode`] makes of it.
 #[cfg(not(feature = "ext"))]
-pub(crate) fn check_v1(
-    address: u8,
-    bytes: &[u8],
-    len: u8,
-) -> Result<(u8, u8), (ErrorCode, DecodeError)> {
+pub(crate) fn check_v1(bytes: &[u8], len: u8) -> Result<(u8, u8), (ErrorCode, DecodeError)> {
     let code = bytes.first().copied().unwrap_or(0);
     let data = bytes.get(1).copied().unwrap_or(0);
     let wrong_length = Err((
@@ -879,24 +880,11 @@ pub(crate) fn check_v1(
         }
         _ => return Err((ErrorCode::UnknownCode, DecodeError::UnknownCode(code))),
     };
-    // Queries (0xE0..=0xFE here) take their code alone, everything else a data byte.
+    // Queries (0xE0..=0xFE here) take their code alone, everything else a data byte; no PEC
+    // byte in protocol v1 (PEC framing is an extension).
     let min_len = if code.wrapping_add(1) > 0xE0 { 1 } else { 2 };
-    if len > 3 || len < min_len {
+    if len > 2 || len < min_len {
         return wrong_length;
-    }
-    if let (3, Some(&received)) = (len, bytes.get(2)) {
-        // The PEC of [code, data] from the two bytes in hand, not over a slice, and a bit at a
-        // time (flash on AVR: the frame stays in registers).
-        let expected = Pec::new()
-            .update(pec::write_address(address))
-            .update2_bitwise(code, data)
-            .value();
-        if !cfg!(fuzzing) && expected != received {
-            return Err((
-                ErrorCode::PecMismatch,
-                DecodeError::PecMismatch { expected, received },
-            ));
-        }
     }
     if data > max {
         return Err((
@@ -1015,9 +1003,18 @@ mod tests {
             }
         }
         assert_eq!(n, 15);
-        // PEC framing is protocol v1's (PROTOCOL.md §1): a v1 write with its PEC decodes.
+        // PEC framing is an extension too (PROTOCOL.md §5): without `ext` a v1 write with its
+        // PEC is a write of the wrong length, a query's too.
         let p = pec::of_write(A, &[0x20, 150]);
-        assert_eq!(decode(A, &[0x20, 150, p]).map(|f| f.pec), Ok(true));
+        err(
+            &[0x20, 150, p],
+            DecodeError::WrongLength { code: 0x20, len: 3 },
+        );
+        let q = pec::of_write(A, &[0xE0, 0]);
+        err(
+            &[0xE0, 0, q],
+            DecodeError::WrongLength { code: 0xE0, len: 3 },
+        );
     }
 
     #[test]
@@ -1087,7 +1084,7 @@ mod tests {
     }
 
     #[test]
-    #[cfg(not(fuzzing))]
+    #[cfg(all(feature = "ext", not(fuzzing)))]
     fn pec_frames() {
         let p = pec::of_write(A, &[0x20, 150]);
         assert_eq!(
@@ -1124,7 +1121,7 @@ mod tests {
         for c in cmds {
             assert_eq!(decode(A, c.encode().as_bytes()).unwrap().command, c);
             let with = c.encode().with_pec(A);
-            if c != Command::Probe && c != Command::ReadPointer {
+            if cfg!(feature = "ext") && c != Command::Probe && c != Command::ReadPointer {
                 let f = decode(A, with.as_bytes()).unwrap();
                 assert_eq!(f.command, c);
             }
@@ -1190,7 +1187,7 @@ mod tests {
         #[track_caller]
         fn same(bytes: &[u8]) {
             let raw = RawFrame::new(bytes);
-            let checked = check_v1(A, raw.kept(), raw.len() as u8);
+            let checked = check_v1(raw.kept(), raw.len() as u8);
             if let Err((code, e)) = checked {
                 assert_eq!(code, e.code(), "{bytes:02x?}");
             }

@@ -31,27 +31,6 @@ impl Pec {
         Pec(v ^ (v << 1) ^ (v << 2) ^ b6 ^ b7)
     }
 
-    /// [`Pec::update`] of `first`, then of `second`, a bit at a time in one loop: sixteen
-    /// shifts and tests. Slower, and on AVR less code where that does not matter (the main
-    /// loop's check of a write: 34 B less than two [`Pec::update`]s).
-    #[cfg(any(not(feature = "ext"), test))]
-    pub(crate) const fn update2_bitwise(self, first: u8, second: u8) -> Pec {
-        let mut crc = self.0 ^ first;
-        let mut i = 0u8;
-        while i < 16 {
-            if i == 8 {
-                crc ^= second;
-            }
-            crc = if crc & 0x80 != 0 {
-                (crc << 1) ^ POLY
-            } else {
-                crc << 1
-            };
-            i += 1;
-        }
-        Pec(crc)
-    }
-
     /// Feeds every byte of `bytes`.
     pub const fn update_all(self, bytes: &[u8]) -> Pec {
         let mut pec = self;
@@ -113,12 +92,6 @@ mod tests {
         for crc in 0..=255u8 {
             for byte in 0..=255u8 {
                 assert_eq!(Pec(crc).update(byte).value(), bitwise(crc, byte));
-            }
-            for byte in [0u8, 1, 0x55, 0x80, 0xAA, 0xFF, crc] {
-                assert_eq!(
-                    Pec(crc).update2_bitwise(byte, crc ^ 0x5A).value(),
-                    bitwise(bitwise(crc, byte), crc ^ 0x5A)
-                );
             }
         }
     }

@@ -384,22 +384,6 @@ impl Rng {
     }
 }
 
-/// SMBus PEC: CRC-8, polynomial 0x07, init 0 (PROTOCOL.md §5), restated.
-fn crc8(bytes: &[u8]) -> u8 {
-    let mut c = 0u8;
-    for &b in bytes {
-        c ^= b;
-        for _ in 0..8 {
-            c = if c & 0x80 != 0 {
-                (c << 1) ^ 0x07
-            } else {
-                c << 1
-            };
-        }
-    }
-    c
-}
-
 const CODES: [u8; 18] = [
     0x10, 0x11, 0x20, 0x21, 0x30, 0x31, 0x32, 0x40, 0x41, 0xE0, 0xE1, 0xE2, 0xE3, 0xEF, 0xF0, 0xFF,
     0x00, 0x99,
@@ -454,14 +438,10 @@ fn random_transactions_keep_the_estop_invariant() {
                 panic!("{scl} #{i}: {frame:02x?} kind {kind}: {e:?}");
             }
             h.settle(2).unwrap();
-            // a 3-byte frame whose PEC happens to match counts as the 2-byte command
-            let eff_len = if len == 3 && crc8(&[0x10, code, data]) == all[2] {
-                2
-            } else {
-                len
-            };
+            // protocol v1 (the firmware tested here) has no PEC framing: a 3-byte frame is a
+            // frame of the wrong length, whatever its third byte
             if kind != 2 && len >= 1 {
-                match (code, eff_len, data) {
+                match (code, len, data) {
                     (0xFF, 2, 0) => {
                         latched = true;
                         must_be_zero = true;
