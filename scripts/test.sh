@@ -61,11 +61,10 @@ if want boards; then
   (cd examples/simavr-harness && cargo +stable fmt -- --check \
      && cargo +stable clippy --release --all-targets -- -D warnings)
   say "ATmega328P firmware: build, emulation suite in simavr, budget report"
-  # The v1 build fails CI on every budget it meets (flash, RAM, stretch, E-stop latency, no
-  # core::fmt); the interrupt average (over its 150 cycles, issue 3) is printed, not failed,
-  # until it is met. The `ext` build's table is printed, not gated (issue 4).
-  AVR_BUDGET_GATE=${AVR_BUDGET_GATE:-1} AVR_BUDGET_ALLOW=${AVR_BUDGET_ALLOW:-isr} \
-    bash scripts/avr-report.sh
+  # The v1 build fails CI on any budget it exceeds (flash, RAM, the interrupt average, the
+  # stretch, the E-stop latency, no core::fmt). The `ext` build's table is printed, not gated
+  # (issue 4).
+  AVR_BUDGET_GATE=${AVR_BUDGET_GATE:-1} bash scripts/avr-report.sh
 fi
 
 say "all stages passed: ${stages[*]}"

@@ -313,31 +313,31 @@ macro_rules! twi_slave_interrupt {
                 $crate::__twi_save!($($sent),*),
                 "call {body_sent}",
                 $crate::__twi_restore!([] $($sent),*),
-                "rjmp 99f",
+                $crate::__twi_exit!(),
                 // The read's NACK.
                 "50:",
                 $crate::__twi_save!($($done),*),
                 "call {body_done}",
                 $crate::__twi_restore!([] $($done),*),
-                "rjmp 99f",
+                $crate::__twi_exit!(),
                 // A byte received.
                 "20:",
                 $crate::__twi_save!($($rx),*),
                 "call {body_rx}",
                 $crate::__twi_restore!([] $($rx),*),
-                "rjmp 99f",
+                $crate::__twi_exit!(),
                 // Own address + W while the speculative read is ready (nothing served).
                 "60:",
                 $crate::__twi_save!($($start),*),
                 "call {body_start}",
                 $crate::__twi_restore!([] $($start),*),
-                "rjmp 99f",
+                $crate::__twi_exit!(),
                 // STOP / repeated START.
                 "40:",
                 $crate::__twi_save!($($stop),*),
                 "call {body_stop}",
                 $crate::__twi_restore!([] $($stop),*),
-                "rjmp 99f",
+                $crate::__twi_exit!(),
                 // Every other status: the general body, with the status in r24.
                 "90:",
                 "push r0",
@@ -367,12 +367,7 @@ macro_rules! twi_slave_interrupt {
                 "pop r18",
                 "pop r1",
                 "pop r0",
-                "99:",
-                "in r25, 0x2b",
-                "in r24, 0x2a",
-                "out 0x3f, r24",
-                "in r24, 0x1e",
-                "reti",
+                $crate::__twi_exit!(),
                 rx = sym $crate::twi::TWI_RX,
                 tx = sym $crate::twi::TWI_TX,
                 pins = sym $crate::twi::TWI_PINS,
@@ -409,6 +404,17 @@ macro_rules! twi_slave_interrupt {
         extern "C" fn __twi_slave_body_start() {
             $handler($crate::twi::Event::StartWriteReady)
         }
+    };
+}
+
+/// The front end's exit, after each body (a copy each: a jump to a shared one costs 2 cycles):
+/// r25, SREG and r24 back from GPIOR2, GPIOR1 and GPIOR0, then RETI. For
+/// [`twi_slave_interrupt!`].
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __twi_exit {
+    () => {
+        "in r25, 0x2b\nin r24, 0x2a\nout 0x3f, r24\nin r24, 0x1e\nreti\n"
     };
 }
 
