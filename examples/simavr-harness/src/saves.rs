@@ -57,6 +57,16 @@ impl BodySaves {
             .collect()
     }
 
+    /// Registers saved that the body does not use: cycles spent for nothing (4 each), not an
+    /// error.
+    pub fn unused(&self) -> BTreeSet<u8> {
+        self.saved
+            .iter()
+            .copied()
+            .filter(|r| !self.used.contains(r))
+            .collect()
+    }
+
     /// True when the saves cover the body (r1 cleared if the body uses it).
     pub fn ok(&self) -> bool {
         self.unsaved().is_empty() && (!self.used.contains(&1) || self.r1_cleared)
