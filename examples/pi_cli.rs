@@ -72,7 +72,8 @@ usage: pi_cli [--bus PATH] [--addr ADDR] [--pec] COMMAND
 options:
   --bus PATH     I2C bus device (default /dev/i2c-1)
   --addr ADDR    controller address, decimal or 0x.. (default 0x08)
-  --pec          SMBus PEC on every write and read (PROTOCOL.md §5)
+  --pec          SMBus PEC on every write and read (PROTOCOL.md §5; an extension:
+                 a controller built without `ext` rejects PEC frames)
 
 commands:
   status                        status flags (0xF0)
