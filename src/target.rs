@@ -325,8 +325,8 @@ enum Phase {
 ///
 /// Laid out for an 8-bit interrupt: both snapshots are one flat byte array, and an open read
 /// is three 8-bit indices into the served snapshot (next byte, end, start), so serving a byte
-/// is one indexed load; its PEC is complete (address bytes included) from the moment the read
-/// opens.
+/// is one indexed load; with `ext`, its PEC is complete (address bytes included) from the
+/// moment the read opens.
 #[derive(Debug, Clone, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Target {
@@ -762,8 +762,9 @@ impl Target {
         if len == 0 {
             return;
         }
-        // A three-byte frame's last byte is a right PEC. A closure, so it is only evaluated
-        // where the first bytes call for it (this runs in the board's interrupt).
+        // A three-byte frame's last byte is a right PEC (with `ext`; protocol v1 has no PEC
+        // framing). A closure, so it is only evaluated where the first bytes call for it (this
+        // runs in the board's interrupt).
         let write_pec = self.write_pec;
         let pec_right = || PEC && len == 3 && (cfg!(fuzzing) || write_pec.value() == 0);
         // The frame was received into the ring's free slot: queuing it is storing its length
@@ -850,8 +851,8 @@ impl Target {
         if self.queue_len == 0 {
             return None;
         }
-        // Byte by byte: on AVR a `memcpy` call costs more than the copy,
-        // and this runs with interrupts off.
+        // Byte by byte: on AVR a `memcpy` call costs more than the copy, and this runs with
+        // interrupts off.
         let h = self.queue_head;
         let f = self
             .queue
