@@ -23,7 +23,7 @@
 //!    macro's invocation lists them (all twelve for the rest): no register is saved twice, and
 //!    none that the body leaves alone. The simavr harness checks the lists against the
 //!    disassembly.
-
+//!
 //! # The byte to transmit is always ready
 //!
 //! A slave transmitter must have the next byte in TWDR *before* it releases SCL. The front end
@@ -241,8 +241,9 @@ pub fn data() -> u8 {
 /// that misses a register the body uses corrupts the interrupted code, so check the lists
 /// against the disassembly whenever the handler or the compiler changes: the simavr harness
 /// does (`simavr-harness/src/saves.rs`, run by its tests), and its emulation tests also check
-/// at run time that every interrupt gives back every register. The arms behind these four
-/// bodies should call no function (a call makes every call-clobbered register used).
+/// at run time that every interrupt gives back every register. A body that calls a function
+/// needs what that function uses saved too (the harness follows the calls), so keep the
+/// per-byte arms call-free: their lists stay short.
 #[macro_export]
 macro_rules! twi_slave_interrupt {
     ($handler:path, saves {
