@@ -23,12 +23,19 @@ impl Pec {
     /// No table: with `v` the register XOR the byte, the new register is x⁸·v mod P, and
     /// x⁸ ≡ x² + x + 1, so it is (x² + x + 1)·v: `v ^ v << 1 ^ v << 2`, plus what bits 6 and 7
     /// of `v` carry out of the byte, folded back once more: 0x07 for bit 6, 0x09 for bit 7.
+    /// (Folded in as two tests: on AVR that takes one register fewer than two selected
+    /// constants, in the interrupts that receive and send a byte.)
     #[inline]
     pub const fn update(self, byte: u8) -> Pec {
         let v = self.0 ^ byte;
-        let b6 = if v & 0x40 != 0 { 0x07 } else { 0 };
-        let b7 = if v & 0x80 != 0 { 0x09 } else { 0 };
-        Pec(v ^ (v << 1) ^ (v << 2) ^ b6 ^ b7)
+        let mut r = v ^ (v << 1) ^ (v << 2);
+        if v & 0x80 != 0 {
+            r ^= 0x09;
+        }
+        if v & 0x40 != 0 {
+            r ^= 0x07;
+        }
+        Pec(r)
     }
 
     /// Feeds every byte of `bytes`.

@@ -168,8 +168,8 @@ hull_atmega328p::twi_slave_interrupt!(
     on_twi,
     saves {
         start_write: [r1],
-        received: [r18, r19, r26, r27],
-        sent: [r1, r18, r19, r20, r21, r26, r27],
+        received: [r18, r26, r27],
+        sent: [r1, r18, r19, r20, r26, r27],
         read_done: [r1, r18, r26, r27, r30, r31],
         stop: [r1, r18, r19, r20, r21, r26, r27, r30, r31],
     }
