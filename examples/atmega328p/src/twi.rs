@@ -237,8 +237,8 @@ pub fn data() -> u8 {
 /// });
 /// ```
 ///
-/// r1 comes first when listed (the front end then clears it: C code reads it as zero). A list
-/// that misses a register the body uses corrupts the interrupted code, so check the lists
+/// When a list has r1, the front end clears it after the pushes (C code reads it as zero). A
+/// list that misses a register the body uses corrupts the interrupted code, so check the lists
 /// against the disassembly whenever the handler or the compiler changes: the simavr harness
 /// does (`simavr-harness/src/saves.rs`, run by its tests), and its emulation tests also check
 /// at run time that every interrupt gives back every register. A body that calls a function
@@ -311,41 +311,23 @@ macro_rules! twi_slave_interrupt {
                 "rjmp 40f",
                 // A byte sent (0xB8), or own address + R with the read ready.
                 "30:",
-                $crate::__twi_save!($($sent),*),
-                "call {body_sent}",
-                $crate::__twi_restore!([] $($sent),*),
-                $crate::__twi_exit!(),
+                $crate::__twi_call!(body_sent, [$($sent),*]),
                 // The read's NACK.
                 "50:",
-                $crate::__twi_save!($($done),*),
-                "call {body_done}",
-                $crate::__twi_restore!([] $($done),*),
-                $crate::__twi_exit!(),
+                $crate::__twi_call!(body_done, [$($done),*]),
                 // A byte received.
                 "20:",
-                $crate::__twi_save!($($rx),*),
-                "call {body_rx}",
-                $crate::__twi_restore!([] $($rx),*),
-                $crate::__twi_exit!(),
+                $crate::__twi_call!(body_rx, [$($rx),*]),
                 // Own address + W while the speculative read is ready (nothing served).
                 "60:",
-                $crate::__twi_save!($($start),*),
-                "call {body_start}",
-                $crate::__twi_restore!([] $($start),*),
-                $crate::__twi_exit!(),
+                $crate::__twi_call!(body_start, [$($start),*]),
                 // STOP / repeated START.
                 "40:",
-                $crate::__twi_save!($($stop),*),
-                "call {body_stop}",
-                $crate::__twi_restore!([] $($stop),*),
-                $crate::__twi_exit!(),
+                $crate::__twi_call!(body_stop, [$($stop),*]),
                 // Every other status: the general body, with the status in r24.
                 "90:",
-                $crate::__twi_save!(r1, r0, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31),
                 "mov r24, r25",
-                "call {body}",
-                $crate::__twi_restore!([] r1, r0, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31),
-                $crate::__twi_exit!(),
+                $crate::__twi_call!(body, [r0, r1, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31]),
                 rx = sym $crate::twi::TWI_RX,
                 tx = sym $crate::twi::TWI_TX,
                 pins = sym $crate::twi::TWI_PINS,
@@ -385,26 +367,36 @@ macro_rules! twi_slave_interrupt {
     };
 }
 
-/// The front end's exit, after each body (a copy each: a jump to a shared one costs 2 cycles):
-/// r25, SREG and r24 back from GPIOR2, GPIOR1 and GPIOR0, then RETI. For
-/// [`twi_slave_interrupt!`].
+/// One body's call: its save list pushed (r1 cleared after the pushes when listed, since C
+/// code reads it as zero), the call of the `$body` operand, the list popped, then the exit
+/// (r25, SREG and r24 back from GPIOR2, GPIOR1 and GPIOR0, and RETI: a copy per body, since a
+/// jump to a shared one costs 2 cycles). For [`twi_slave_interrupt!`].
 #[doc(hidden)]
 #[macro_export]
-macro_rules! __twi_exit {
-    () => {
-        "in r25, 0x2b\nin r24, 0x2a\nout 0x3f, r24\nin r24, 0x1e\nreti\n"
+macro_rules! __twi_call {
+    ($body:ident, [$($r:ident),*]) => {
+        concat!(
+            $crate::__twi_save!(@ [] [] $($r),*),
+            "call {", stringify!($body), "}\n",
+            $crate::__twi_restore!([] $($r),*),
+            "in r25, 0x2b\nin r24, 0x2a\nout 0x3f, r24\nin r24, 0x1e\nreti\n"
+        )
     };
 }
 
-/// The pushes of a save list (r1 first, then cleared). For [`twi_slave_interrupt!`].
+/// The pushes of a save list, in order, then `clr r1` if r1 is among them. For
+/// [`twi_slave_interrupt!`].
 #[doc(hidden)]
 #[macro_export]
 macro_rules! __twi_save {
-    (r1 $(, $r:ident)*) => {
-        concat!("push r1\nclr r1\n", $("push ", stringify!($r), "\n",)*)
+    (@ [$($push:tt)*] [$($clr:tt)*]) => {
+        concat!($($push)* $($clr)*)
     };
-    ($($r:ident),*) => {
-        concat!($("push ", stringify!($r), "\n",)*)
+    (@ [$($push:tt)*] [$($clr:tt)*] r1 $(, $rest:ident)*) => {
+        $crate::__twi_save!(@ [$($push)* "push r1\n",] ["clr r1\n",] $($rest),*)
+    };
+    (@ [$($push:tt)*] [$($clr:tt)*] $r:ident $(, $rest:ident)*) => {
+        $crate::__twi_save!(@ [$($push)* "push ", stringify!($r), "\n",] [$($clr)*] $($rest),*)
     };
 }
 

@@ -1,7 +1,7 @@
 //! Prints each TWI body's save list and the registers it uses (see `simavr_harness::saves`):
 //! what to write into the `saves { … }` lists of `src/bin/hull.rs` when `tests/saves.rs` fails
-//! (the call-clobbered registers a body uses, but r24 and r25, r1 first), and the registers a
-//! list saves for nothing.
+//! (the call-clobbered registers a body uses, but r24 and r25), and the registers a list saves
+//! for nothing.
 //!
 //!     cargo run --release --example saves -- path/to/hull.elf
 
