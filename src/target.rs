@@ -19,6 +19,9 @@
 use crate::wire::pec::{read_address, write_address};
 use crate::wire::response::{next_sequence, AllSensors};
 use crate::wire::{self, Code, Pec, Query, Status, MAX_FRAME};
+// With PEC framing (`ext`), a read serves its PEC byte after the response and a write's PEC
+// is checked; protocol v1 has neither, and serves 0x00 right after the response.
+use crate::wire::PEC_FRAMING as PEC;
 
 /// Direction of a transaction, from the address byte's R/W bit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -285,11 +288,6 @@ fn patch(snapshot: &mut [u8; SNAPSHOT], status_was_read: bool, sequence: u8) {
     snapshot[at::ALL_SENSORS as usize + AllSensors::STATUS_INDEX] = status;
     snapshot[at::ALL_SENSORS as usize + AllSensors::SEQUENCE_INDEX] = sequence;
 }
-
-/// PEC framing (PROTOCOL.md §5) is an extension: with `ext`, a read serves its PEC byte after
-/// the response and a write's PEC is checked; protocol v1 (without `ext`) has neither, and
-/// serves 0x00 right after the response.
-const PEC: bool = cfg!(feature = "ext");
 
 /// Frames the target holds for the main loop.
 pub const QUEUE: usize = 4;

@@ -725,8 +725,9 @@ pub(crate) const fn axis_of(code: u8) -> Axis {
 }
 
 /// PEC framing (PROTOCOL.md §5, the spec's "Checksum Byte" future extension) is part of the
-/// extensions: without `ext`, a frame with a PEC byte is a frame of the wrong length.
-const PEC_FRAMING: bool = cfg!(feature = "ext");
+/// extensions: without `ext`, a frame with a PEC byte is a frame of the wrong length, and the
+/// target serves no PEC byte after a response (`target`).
+pub(crate) const PEC_FRAMING: bool = cfg!(feature = "ext");
 
 /// The codes that take exactly one data byte (plus an optional PEC, with `ext`) in this build.
 const fn takes_one_byte(code: u8) -> bool {
