@@ -131,6 +131,20 @@ unsafe fn regs(avr: *const ffi::avr_t) -> Regs {
     r
 }
 
+impl std::fmt::Display for Clobber {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let reg = match self.reg {
+            32 => "SREG".to_string(),
+            r => format!("r{r}"),
+        };
+        write!(
+            f,
+            "vector {}, TWSR {:#04x}: {reg} {:#04x} at entry, {:#04x} at RETI (cycles {}..{})",
+            self.vector, self.twsr, self.before, self.after, self.enter, self.exit
+        )
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 pub struct TwcrWrite {
     pub cycle: u64,

@@ -76,7 +76,7 @@ impl Drop for Hull {
         let clobbers = self.avr.take_clobbers();
         if !clobbers.is_empty() && !std::thread::panicking() {
             panic!(
-                "{} interrupt run(s) changed a register or SREG flag (index 32 = SREG); first: {:02x?}",
+                "{} interrupt run(s) changed a register or SREG flag; first: {}",
                 clobbers.len(),
                 clobbers[0]
             );
