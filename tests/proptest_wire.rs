@@ -741,3 +741,47 @@ proptest! {
         prop_assert_eq!(wire::decode(ADDR, &bytes).unwrap_err().code() as u8, want);
     }
 }
+
+// The target's PEC of a read combined with a write: the write's PEC is not run byte by byte
+// (only computed when a read or a three-byte frame needs it, from the bytes the target kept, or
+// run on for a write longer than those), so check it on writes of every length.
+#[cfg(feature = "ext")]
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn a_combined_read_pec_covers_any_write(
+        select in query(),
+        write in proptest::collection::vec(any::<u8>(), 0..12),
+        image in proptest::collection::vec(any::<u8>(), hull_controller::target::SNAPSHOT),
+    ) {
+        use hull_controller::target::{Direction, Responses, Target};
+        let mut r = Responses::ZERO;
+        r.battery.copy_from_slice(&image[..5]);
+        r.position.copy_from_slice(&image[5..9]);
+        r.gps.copy_from_slice(&image[9..17]);
+        r.all_sensors.copy_from_slice(&image[17..33]);
+        r.status = hull_controller::wire::Status::from_bits_retain(image[33]);
+        r.status_cleared = r.status;
+        let mut t = Target::new(ADDR, r);
+        // Select a query in a transaction of its own, then write any bytes and read in one.
+        t.start(Direction::Write);
+        t.write(select.code());
+        t.stop();
+        t.start(Direction::Write);
+        for &b in &write {
+            t.write(b);
+        }
+        t.start(Direction::Read);
+        let n = t.read_remaining();
+        prop_assert!(n >= 1);
+        let got: Vec<u8> = (0..n).map(|_| t.read_byte()).collect();
+        t.stop();
+        let mut d = SMBUS.digest();
+        d.update(&[ADDR << 1]);
+        d.update(&write);
+        d.update(&[ADDR << 1 | 1]);
+        d.update(&got[..n - 1]);
+        prop_assert_eq!(got[n - 1], d.finalize(), "write {:02x?}, read {:02x?}", write, got);
+    }
+}
