@@ -47,14 +47,15 @@ fi
 if [ "$what" = all ] || [ "$what" = report ]; then
   # The budgets are for the protocol v1 build (AVR_BUDGET_ALLOW lists budgets it may still
   # exceed); the build with the extensions is reported against the same budgets (issue 4) and
-  # gated only with AVR_EXT_BUDGET_GATE=1.
+  # gated only with AVR_EXT_BUDGET_GATE=1. Its traffic has the extensions' own too (`--ext`:
+  # PEC on writes and reads, 16-bit commands, the extension queries).
   for elf in "$HULL_ELF" "$HULL_EXT_ELF"; do
     rc=0
-    elf_gate=$gate gate_var=AVR_BUDGET_GATE
+    elf_gate=$gate gate_var=AVR_BUDGET_GATE ext_arg=()
     if [ "$elf" = "$HULL_EXT_ELF" ]; then
-      elf_gate=${AVR_EXT_BUDGET_GATE:-0} gate_var=AVR_EXT_BUDGET_GATE
+      elf_gate=${AVR_EXT_BUDGET_GATE:-0} gate_var=AVR_EXT_BUDGET_GATE ext_arg=(--ext)
     fi
-    "$harness/target/release/report" "$elf" || rc=$?
+    "$harness/target/release/report" "${ext_arg[@]}" "$elf" || rc=$?
     if [ "$rc" = 1 ] && [ "$elf_gate" = 0 ]; then
       echo "avr-report: $elf: budgets exceeded ($gate_var=0: reported, not failed)" >&2
     elif [ "$rc" != 0 ]; then

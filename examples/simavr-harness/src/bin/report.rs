@@ -4,7 +4,10 @@
 //! is exceeded (flash > 6144 B, RAM > 384 B, ISR average > 150 cycles, a stretch > 100 cycles,
 //! E-stop latency > 1 ms).
 //!
-//! usage: report [FW.elf]   (default `$HULL_ELF`, else the release build of ../atmega328p)
+//! usage: report [--ext] [FW.elf]   (default `$HULL_ELF`, else the release build of
+//! ../atmega328p). `--ext`, for the build with the extensions: the traffic measured also has
+//! what only the extensions have (PEC on writes and reads, as smbus2 with `bus.pec = 1` and the
+//! crate's driver send it; 16-bit commands; the extension queries, plain and combined).
 //! `AVR_BUDGET_ALLOW=isr,...` lets those budgets be exceeded without exit 1 (still printed).
 //! `REPORT_EVERY_TX=1` also prints every transaction measured (stderr): its average, then TWI
 //! status:cycles per interrupt.
@@ -13,6 +16,8 @@
 //! charge: ISR = 4 + vector entry .. RETI inclusive; stretch = TWINT set .. the TWCR write
 //! that clears it, + 4. simavr raises TWINT at most one instruction late (±2 cycles).
 
+use hull_controller::wire::pec::{of_write, Pec};
+use hull_controller::wire::Query;
 use simavr_harness::avr::TWI_VECTOR;
 use simavr_harness::elf::Elf;
 use simavr_harness::hull::{default_elf, Hull, F_CPU};
@@ -24,6 +29,7 @@ const ISR_BUDGET: f64 = 150.0;
 const STRETCH_BUDGET: u64 = 100;
 const ESTOP_BUDGET_US: f64 = 1000.0;
 const HW_RESPONSE: u64 = 4;
+const ADDR: u8 = 0x08;
 const MS: u64 = F_CPU as u64 / 1000;
 
 struct Speed {
@@ -47,7 +53,67 @@ fn rng(s: &mut u32) -> u32 {
     *s
 }
 
-fn measure(elf: &std::path::Path, scl: u32) -> Speed {
+/// `bytes` with its PEC byte (PROTOCOL.md §5).
+fn with_pec(addr: u8, bytes: &[u8]) -> Vec<u8> {
+    let mut v = bytes.to_vec();
+    v.push(of_write(addr, bytes));
+    v
+}
+
+/// The extensions' own traffic (`--ext`): (write, bytes to read, whether the read ends with its
+/// response's PEC, which is then checked). A read of a response with its PEC is one byte longer
+/// than the response.
+fn ext_traffic(addr: u8) -> Vec<(Vec<u8>, usize, bool)> {
+    let mut t = vec![
+        // smbus2 `write_byte_data` with PEC, the spec's commands.
+        (with_pec(addr, &[0x20, 150]), 0, false),
+        (with_pec(addr, &[0x40, 1]), 0, false),
+        (with_pec(addr, &[0x21, 120]), 0, false),
+        // 16-bit Tracks Move +50.00 % (0x1388), which always carries its PEC.
+        (with_pec(addr, &[0x22, 0x88, 0x13]), 0, false),
+        (with_pec(addr, &[0xFF, 0]), 0, false),
+        (with_pec(addr, &[0xFF, 1]), 0, false),
+    ];
+    for q in [
+        Query::Status,
+        Query::Battery,
+        Query::Position,
+        Query::CannonStatus,
+        Query::Gps,
+        Query::AllSensors,
+        Query::GpsPrecise,
+        Query::Telemetry,
+        Query::Diagnostics,
+        Query::Version,
+        Query::Counters,
+        Query::Options,
+    ] {
+        let n = q.response_len() + 1;
+        // `write_byte` with PEC (`[q, pec]`) then a plain read with PEC (`read_byte`, or a
+        // block read one byte longer); then `read_byte_data` / a block read with PEC: the query
+        // written and read back in one combined transaction (its response rendered by then).
+        t.push((with_pec(addr, &[q.code()]), 0, false));
+        t.push((vec![], n, true));
+        t.push((vec![q.code()], n, true));
+        t.push((vec![q.code()], 2, false));
+    }
+    t
+}
+
+/// The PEC a read of `got` (its response, then its PEC byte) should end with: of the read
+/// address byte and the response, after `write` if the read was combined with it.
+fn read_pec_ok(addr: u8, write: &[u8], got: &[u8]) -> bool {
+    let Some((&pec, response)) = got.split_last() else {
+        return true;
+    };
+    let mut p = Pec::new();
+    if !write.is_empty() {
+        p = p.update(addr << 1).update_all(write);
+    }
+    p.update(addr << 1 | 1).update_all(response).value() == pec
+}
+
+fn measure(elf: &std::path::Path, scl: u32, ext: bool) -> Speed {
     let mut h = Hull::new(elf, scl);
     h.boot().unwrap();
     h.settle(2).unwrap();
@@ -84,6 +150,11 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
         // A quick write (address + W, then STOP): how `i2cdetect` probes 0x08 by default.
         (vec![], 0),
     ];
+    let mut fixed: Vec<(Vec<u8>, usize, bool)> =
+        fixed.into_iter().map(|(w, n)| (w, n, false)).collect();
+    if ext {
+        fixed.extend(ext_traffic(ADDR));
+    }
     let mut per_tx: Vec<f64> = Vec::new();
     let mut worst_tx = (0.0f64, String::new());
     let mut all_cycles = 0u64;
@@ -91,13 +162,13 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
     let mut isr_max = 0;
     let mut run = |h: &mut Hull, bytes: &[u8], n: usize| {
         let r = if n == 0 {
-            h.write(bytes).map(|_| ())
+            h.write(bytes).map(|_| Vec::new())
         } else if bytes.is_empty() {
-            h.read(n).map(|_| ())
+            h.read(n)
         } else {
-            h.write_read(bytes, n).map(|_| ())
+            h.write_read(bytes, n)
         };
-        r.unwrap_or_else(|e| panic!("{bytes:02x?}/{n}: {e:?}"));
+        let got = r.unwrap_or_else(|e| panic!("{bytes:02x?}/{n}: {e:?}"));
         // the last interrupt of a read (0xC0, after the master's NACK) may still be running
         h.avr.finish_isrs(10_000).unwrap();
         let twi: Vec<(u8, u64)> = h
@@ -128,9 +199,15 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
             all_n += runs.len() as u64;
             isr_max = isr_max.max(*runs.iter().max().unwrap());
         }
+        got
     };
-    for (b, n) in &fixed {
-        run(&mut h, b, *n);
+    for (b, n, pec) in &fixed {
+        let got = run(&mut h, b, *n);
+        // The traffic is what it says: a response read with its PEC ends with the right one.
+        assert!(
+            !pec || read_pec_ok(ADDR, b, &got),
+            "{b:02x?}/{n}: read {got:02x?}, its PEC is wrong"
+        );
         // the TWI interrupts of a transaction end before the main loop's next pass
         h.settle(2).unwrap();
         h.avr.take_isr_runs();
@@ -194,10 +271,12 @@ fn measure(elf: &std::path::Path, scl: u32) -> Speed {
 }
 
 fn main() {
-    let elf: PathBuf = std::env::args()
-        .nth(1)
-        .map(PathBuf::from)
-        .unwrap_or_else(default_elf);
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let ext = args.first().is_some_and(|a| a == "--ext");
+    if ext {
+        args.remove(0);
+    }
+    let elf: PathBuf = args.first().map(PathBuf::from).unwrap_or_else(default_elf);
     let info = Elf::read(&elf).unwrap_or_else(|e| panic!("{}: {e}", elf.display()));
     let text = info.section_size(".text");
     let data = info.section_size(".data");
@@ -213,7 +292,7 @@ fn main() {
 
     let speeds: Vec<Speed> = [100_000, 400_000]
         .iter()
-        .map(|&s| measure(&elf, s))
+        .map(|&s| measure(&elf, s, ext))
         .collect();
     // stack high-water over a separate run (boot, traffic, a second)
     let stack = {
