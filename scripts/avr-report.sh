@@ -10,7 +10,8 @@
 # AVR_BUDGET_GATE=0 prints the budget table but does not fail on an exceeded budget (the
 # emulation suite must still pass, and a report that cannot run still fails). Default: 1.
 # AVR_BUDGET_ALLOW=isr,... (read by the report) lets the v1 build exceed those budgets only.
-# AVR_EXT_BUDGET_GATE=1 gates the `ext` build too (default 0: printed only).
+# The `ext` build is gated too (AVR_EXT_BUDGET_GATE, default AVR_BUDGET_GATE's) on every budget
+# but those in AVR_EXT_BUDGET_ALLOW (default flash,isr: the two it does not meet; empty: all).
 #
 # Needs: nightly with rust-src (pinned by examples/atmega328p/rust-toolchain.toml), gcc-avr,
 # avr-libc, binutils-avr (linker); for the harness: libclang-dev libelf-dev zlib1g-dev
@@ -46,16 +47,18 @@ if [ "$what" = all ] || [ "$what" = test ]; then
 fi
 if [ "$what" = all ] || [ "$what" = report ]; then
   # The budgets are for the protocol v1 build (AVR_BUDGET_ALLOW lists budgets it may still
-  # exceed); the build with the extensions is reported against the same budgets (issue 4) and
-  # gated only with AVR_EXT_BUDGET_GATE=1. Its traffic has the extensions' own too (`--ext`:
-  # PEC on writes and reads, 16-bit commands, the extension queries).
+  # exceed); the build with the extensions is reported against the same budgets (issue 4),
+  # and fails on those it meets (AVR_EXT_BUDGET_ALLOW lists the others). Its traffic has the
+  # extensions' own too (`--ext`: PEC on writes and reads, 16-bit commands, the extension
+  # queries).
   for elf in "$HULL_ELF" "$HULL_EXT_ELF"; do
     rc=0
-    elf_gate=$gate gate_var=AVR_BUDGET_GATE ext_arg=()
+    elf_gate=$gate gate_var=AVR_BUDGET_GATE ext_arg=() allow=${AVR_BUDGET_ALLOW:-}
     if [ "$elf" = "$HULL_EXT_ELF" ]; then
-      elf_gate=${AVR_EXT_BUDGET_GATE:-0} gate_var=AVR_EXT_BUDGET_GATE ext_arg=(--ext)
+      elf_gate=${AVR_EXT_BUDGET_GATE:-$gate} gate_var=AVR_EXT_BUDGET_GATE ext_arg=(--ext)
+      allow=${AVR_EXT_BUDGET_ALLOW-flash,isr}
     fi
-    "$harness/target/release/report" "${ext_arg[@]}" "$elf" || rc=$?
+    AVR_BUDGET_ALLOW=$allow "$harness/target/release/report" "${ext_arg[@]}" "$elf" || rc=$?
     if [ "$rc" = 1 ] && [ "$elf_gate" = 0 ]; then
       echo "avr-report: $elf: budgets exceeded ($gate_var=0: reported, not failed)" >&2
     elif [ "$rc" != 0 ]; then
