@@ -74,20 +74,7 @@ fn ext_traffic(addr: u8) -> Vec<(Vec<u8>, usize, bool)> {
         (with_pec(addr, &[0xFF, 0]), 0, false),
         (with_pec(addr, &[0xFF, 1]), 0, false),
     ];
-    for q in [
-        Query::Status,
-        Query::Battery,
-        Query::Position,
-        Query::CannonStatus,
-        Query::Gps,
-        Query::AllSensors,
-        Query::GpsPrecise,
-        Query::Telemetry,
-        Query::Diagnostics,
-        Query::Version,
-        Query::Counters,
-        Query::Options,
-    ] {
+    for q in Query::ALL {
         let n = q.response_len() + 1;
         // `write_byte` with PEC (`[q, pec]`) then a plain read with PEC (`read_byte`, or a
         // block read one byte longer); then `read_byte_data` / a block read with PEC: the query
