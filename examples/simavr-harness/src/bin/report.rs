@@ -2,7 +2,8 @@
 //! cycles per interrupt averaged over each transaction, the longest SCL stretch, and the
 //! `FF 00` → duty 0 latency, at 100 and 400 kHz. Prints a Markdown table; exits 1 when a budget
 //! is exceeded (flash > 6144 B, RAM > 384 B, ISR average > 150 cycles, a stretch > 100 cycles,
-//! E-stop latency > 1 ms).
+//! E-stop latency > 1 ms), or when the firmware does not fit the chip (flash beside Optiboot,
+//! static RAM and the stack high-water in its 2 KB).
 //!
 //! usage: report [--ext] [FW.elf]   (default `$HULL_ELF`, else the release build of
 //! ../atmega328p). `--ext`, for the build with the extensions: the traffic measured also has
@@ -24,6 +25,10 @@ use simavr_harness::hull::{default_elf, Hull, F_CPU};
 use std::path::PathBuf;
 
 const FLASH_BUDGET: u32 = 6144;
+/// The ATmega328P's 32 KB of flash less Optiboot's 512 B: what a Nano can be flashed with.
+const DEVICE_FLASH: u32 = 32 * 1024 - 512;
+/// The ATmega328P's SRAM.
+const DEVICE_RAM: u32 = 2048;
 const RAM_BUDGET: u32 = 384;
 const ISR_BUDGET: f64 = 150.0;
 const STRETCH_BUDGET: u64 = 100;
@@ -331,6 +336,15 @@ fn main() {
     );
     println!("| static RAM (.data {data} + .bss {bss}) | ≤ {RAM_BUDGET} B | {ram} B | {ram} B | {r_ok} |");
     println!("| stack high-water (not budgeted) | | {stack} B | {stack} B | |");
+    // What the chip holds, whatever the budgets: the firmware must fit beside Optiboot, and
+    // static RAM and the deepest stack seen must fit the SRAM.
+    let used = ram + stack as u32;
+    let d_ok = check(
+        "device",
+        flash <= DEVICE_FLASH && used <= DEVICE_RAM,
+        format!("flash {flash} B (≤ {DEVICE_FLASH}) or RAM + stack {used} B (≤ {DEVICE_RAM}): does not fit the ATmega328P"),
+    );
+    println!("| fits the ATmega328P: flash beside Optiboot; static RAM + stack high-water | ≤ {DEVICE_FLASH} B; ≤ {DEVICE_RAM} B | {flash} B; {used} B | | {d_ok} |");
     let (a, b) = (&speeds[0], &speeds[1]);
     let i_ok = check(
         "isr",
