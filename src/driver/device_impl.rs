@@ -149,11 +149,8 @@ impl<P: Pacing> Core<P> {
             || payload
                 .first()
                 .is_some_and(|&c| crate::wire::Code::from(c).pec_always());
-        if self.pec {
-            // The optional PEC is an extension: a v1 controller takes a PEC byte for a wrong
-            // length. (The 16-bit codes' own PEC comes with their extension.)
-            self.require(Capabilities::PEC)?;
-        }
+        // The 16-bit codes' own PEC comes with their extension.
+        self.require_pec()?;
         let len = payload.len() + with_pec as usize;
         let dst = out.buf.get_mut(..len).ok_or(Error::InvalidInputData)?;
         for (d, &b) in dst.iter_mut().zip(payload) {
@@ -174,11 +171,19 @@ impl<P: Pacing> Core<P> {
         if len > MAX_READ {
             return Err(Error::InvalidInputData);
         }
-        if self.pec {
-            // A v1 controller serves no PEC byte (0x00 follows the response).
-            self.require(Capabilities::PEC)?;
-        }
+        self.require_pec()?;
         Ok(len + self.pec as usize)
+    }
+
+    /// With PEC on, [`Capabilities::PEC`] (once a probe found the controller's): PEC is an
+    /// extension, and a v1 controller takes a PEC byte for a frame of the wrong length and
+    /// serves none after a response (0x00 follows it).
+    fn require_pec<E>(&self) -> Result<(), Error<E>> {
+        if self.pec {
+            self.require(Capabilities::PEC)
+        } else {
+            Ok(())
+        }
     }
 
     /// Checks the PEC of a combined write-then-read: `rx` holds the response and, with PEC,
