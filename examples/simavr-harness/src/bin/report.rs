@@ -17,11 +17,11 @@
 //! charge: ISR = 4 + vector entry .. RETI inclusive; stretch = TWINT set .. the TWCR write
 //! that clears it, + 4. simavr raises TWINT at most one instruction late (±2 cycles).
 
-use hull_controller::wire::pec::{of_write, Pec};
 use hull_controller::wire::Query;
 use simavr_harness::avr::TWI_VECTOR;
 use simavr_harness::elf::Elf;
 use simavr_harness::hull::{default_elf, Hull, F_CPU};
+use simavr_harness::script::host::PecMode;
 use std::path::PathBuf;
 
 const FLASH_BUDGET: u32 = 6144;
@@ -34,7 +34,6 @@ const ISR_BUDGET: f64 = 150.0;
 const STRETCH_BUDGET: u64 = 100;
 const ESTOP_BUDGET_US: f64 = 1000.0;
 const HW_RESPONSE: u64 = 4;
-const ADDR: u8 = 0x08;
 const MS: u64 = F_CPU as u64 / 1000;
 
 struct Speed {
@@ -58,51 +57,33 @@ fn rng(s: &mut u32) -> u32 {
     *s
 }
 
-/// `bytes` with its PEC byte (PROTOCOL.md §5).
-fn with_pec(addr: u8, bytes: &[u8]) -> Vec<u8> {
-    let mut v = bytes.to_vec();
-    v.push(of_write(addr, bytes));
-    v
-}
-
 /// The extensions' own traffic (`--ext`): (write, bytes to read, whether the read ends with its
 /// response's PEC, which is then checked). A read of a response with its PEC is one byte longer
 /// than the response.
-fn ext_traffic(addr: u8) -> Vec<(Vec<u8>, usize, bool)> {
+fn ext_traffic() -> Vec<(Vec<u8>, usize, bool)> {
+    // The script language's PEC framing (PROTOCOL.md §5), as the `pec on` line turns it on.
+    let with_pec = |bytes: &[u8]| PecMode { on: true }.frame(bytes);
     let mut t = vec![
         // smbus2 `write_byte_data` with PEC, the spec's commands.
-        (with_pec(addr, &[0x20, 150]), 0, false),
-        (with_pec(addr, &[0x40, 1]), 0, false),
-        (with_pec(addr, &[0x21, 120]), 0, false),
+        (with_pec(&[0x20, 150]), 0, false),
+        (with_pec(&[0x40, 1]), 0, false),
+        (with_pec(&[0x21, 120]), 0, false),
         // 16-bit Tracks Move +50.00 % (0x1388), which always carries its PEC.
-        (with_pec(addr, &[0x22, 0x88, 0x13]), 0, false),
-        (with_pec(addr, &[0xFF, 0]), 0, false),
-        (with_pec(addr, &[0xFF, 1]), 0, false),
+        (with_pec(&[0x22, 0x88, 0x13]), 0, false),
+        (with_pec(&[0xFF, 0]), 0, false),
+        (with_pec(&[0xFF, 1]), 0, false),
     ];
     for q in Query::ALL {
         let n = q.response_len() + 1;
         // `write_byte` with PEC (`[q, pec]`) then a plain read with PEC (`read_byte`, or a
         // block read one byte longer); then `read_byte_data` / a block read with PEC: the query
         // written and read back in one combined transaction (its response rendered by then).
-        t.push((with_pec(addr, &[q.code()]), 0, false));
+        t.push((with_pec(&[q.code()]), 0, false));
         t.push((vec![], n, true));
         t.push((vec![q.code()], n, true));
         t.push((vec![q.code()], 2, false));
     }
     t
-}
-
-/// The PEC a read of `got` (its response, then its PEC byte) should end with: of the read
-/// address byte and the response, after `write` if the read was combined with it.
-fn read_pec_ok(addr: u8, write: &[u8], got: &[u8]) -> bool {
-    let Some((&pec, response)) = got.split_last() else {
-        return true;
-    };
-    let mut p = Pec::new();
-    if !write.is_empty() {
-        p = p.update(addr << 1).update_all(write);
-    }
-    p.update(addr << 1 | 1).update_all(response).value() == pec
 }
 
 fn measure(elf: &std::path::Path, scl: u32, ext: bool) -> Speed {
@@ -145,7 +126,7 @@ fn measure(elf: &std::path::Path, scl: u32, ext: bool) -> Speed {
     let mut fixed: Vec<(Vec<u8>, usize, bool)> =
         fixed.into_iter().map(|(w, n)| (w, n, false)).collect();
     if ext {
-        fixed.extend(ext_traffic(ADDR));
+        fixed.extend(ext_traffic());
     }
     let mut per_tx: Vec<f64> = Vec::new();
     let mut worst_tx = (0.0f64, String::new());
@@ -196,10 +177,15 @@ fn measure(elf: &std::path::Path, scl: u32, ext: bool) -> Speed {
     for (b, n, pec) in &fixed {
         let got = run(&mut h, b, *n);
         // The traffic is what it says: a response read with its PEC ends with the right one.
-        assert!(
-            !pec || read_pec_ok(ADDR, b, &got),
-            "{b:02x?}/{n}: read {got:02x?}, its PEC is wrong"
-        );
+        if *pec {
+            let (&last, response) = got.split_last().expect("a read with its PEC");
+            let written = (!b.is_empty()).then_some(&b[..]);
+            assert_eq!(
+                last,
+                PecMode::expected(written, response),
+                "{b:02x?}/{n}: read {got:02x?}, its PEC is wrong"
+            );
+        }
         // the TWI interrupts of a transaction end before the main loop's next pass
         h.settle(2).unwrap();
         h.avr.take_isr_runs();
