@@ -225,15 +225,15 @@ pub fn data() -> u8 {
 /// only the call-clobbered registers that body may touch (r24 and r25 it keeps in GPIOR0 and
 /// GPIOR2 for every status). For the general body (every status not below) it saves all twelve
 /// others. For the other five bodies the invocation lists them, as the compiler allocated them
-/// for this handler:
+/// for this handler, such as the protocol v1 build's in `src/bin/hull.rs`:
 ///
 /// ```ignore
 /// twi_slave_interrupt!(on_twi, saves {
-///     start_write: [r1],                 // Event::StartWriteReady
-///     received: [r18, r19, r26, r27],    // Event::Received
-///     sent: [r1, r18, r19, r20, r21, r26, r27], // Event::Sent
-///     read_done: [r1, r26, r27, r30, r31],      // Event::ReadDone
-///     stop: [r1, r18, r19, r20, r21, r26, r27, r30, r31], // Event::Stop
+///     start_write: [r1],                   // Event::StartWriteReady
+///     received: [r18, r26, r27],           // Event::Received
+///     sent: [r1, r26, r27],                // Event::Sent
+///     read_done: [r1, r26, r27, r30, r31], // Event::ReadDone
+///     stop: [r1, r18, r19, r20, r26, r27, r30, r31], // Event::Stop
 /// });
 /// ```
 ///
