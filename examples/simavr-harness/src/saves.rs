@@ -222,7 +222,7 @@ pub fn check(elf: &Path, vector: &str) -> Result<Vec<BodySaves>, String> {
             }
             // the general body's status argument
             "mov" => {}
-            "call" => {
+            "call" | "rcall" => {
                 let t = target_of(insn).ok_or("call without a target")?;
                 let body = funcs
                     .iter()
