@@ -1,5 +1,5 @@
 //! An interrupt-driven TWI (I2C) slave for the ATmega328P that releases SCL under 2 µs
-//! (28 cycles, interrupt response included) after each bus event.
+//! (24 cycles, interrupt response included) after each bus event.
 //!
 //! The TWI holds SCL low from the moment it sets TWINT until software clears it, so every
 //! cycle between the two is clock stretching (which the Raspberry Pi's I2C block mishandles).
@@ -7,9 +7,9 @@
 //!
 //! 1. **Front end** (`__vector_24`, naked asm): keeps r24, SREG and r25 in GPIOR0–GPIOR2 (one
 //!    cycle each way, where a push and a pop take four), reads TWSR and the received byte,
-//!    loads the byte to transmit — *prepared in advance* by the handler — into TWDR, samples
-//!    SDA (for the repeated-START guess below) and writes TWCR to release SCL: 21 cycles from
-//!    vector entry, 28 from TWINT, whatever the state. **The driver owns GPIOR0, GPIOR1 and
+//!    loads the byte to transmit — *prepared in advance* by the handler — into TWDR and writes
+//!    TWCR to release SCL: 18 cycles from vector entry, 24 from TWINT (the vector's `rjmp`
+//!    and the interrupt response included), whatever the state. **The driver owns GPIOR0, GPIOR1 and
 //!    GPIOR2** from [`init`] on; nothing else may use them then (before it, the board's boot
 //!    code keeps the bootloader's reset flags in GPIOR0: `board::__hull_boot_flags`).
 //! 2. **Handler** (your `fn(Event)`): runs with SCL already released and interrupts still off.
@@ -34,11 +34,13 @@
 //!
 //! # Repeated START versus STOP
 //!
-//! The TWI reports both as status 0xA0. The front end samples SDA (PC4) at that moment: after a
-//! STOP the bus is idle (SDA high); after a repeated START to an address whose top bit is 0
-//! (0x08 is `0001000`) the master holds SDA low for the first address bits. [`Event::Stop`]
-//! carries the guess; treat it as a hint (a STOP followed at once by a new START reads as
-//! repeated START).
+//! The TWI reports both as status 0xA0. The front end samples SDA (PC4) for that status only,
+//! a few cycles after the SCL release, and passes it to the STOP body: after a STOP the bus is
+//! idle (SDA high); after a repeated START to an address whose top three bits are 0 (0x08 is
+//! `0001000`) the master holds SDA low for the first three address bits, at least 7.5 µs (120
+//! cycles) at 400 kHz from the release. [`Event::Stop`] carries the guess; treat it as a hint
+//! (a STOP followed at once by a new START reads as repeated START). Sampled before the
+//! release, for every status, it cost every interrupt 3 cycles.
 //!
 //! # Budget
 //!
@@ -71,9 +73,6 @@ pub static mut TWI_TX: u8 = 0;
 #[doc(hidden)]
 #[no_mangle]
 pub static mut TWI_RX: u8 = 0;
-#[doc(hidden)]
-#[no_mangle]
-pub static mut TWI_PINS: u8 = 0;
 #[doc(hidden)]
 #[no_mangle]
 pub static mut TWI_READY: u8 = 0;
@@ -165,42 +164,29 @@ pub fn tx() -> u8 {
     unsafe { read_volatile(core::ptr::addr_of!(TWI_TX)) }
 }
 
-/// [`event`] for the front end's general path, which never sees 0x80–0x98, 0xA0, 0xB8, 0xC0
-/// or 0xC8 (they go to bodies of their own): those read as [`Event::Other`], so the handler's
+/// The event of a status that reaches the front end's general body: every status but
+/// 0x80–0x98, 0xA0, 0xB8, 0xC0 and 0xC8, which go to bodies of their own (so the handler's
 /// `Received`, `Sent`, `Stop` and `ReadDone` arms are not compiled into the general body a
-/// second time.
+/// second time: those statuses read as [`Event::Other`] here).
 #[doc(hidden)]
 #[inline(always)]
 pub fn event_general(status: u8) -> Event {
-    match event(status) {
-        Event::Received(_) | Event::Sent | Event::Stop { .. } | Event::ReadDone => Event::Other(0),
-        e => e,
+    match status {
+        0x60 | 0x68 | 0x70 | 0x78 => Event::StartWrite,
+        0xA8 | 0xB0 => Event::StartRead,
+        0x00 => Event::BusError,
+        0x80 | 0x88 | 0x90 | 0x98 | 0xA0 | 0xB8 | 0xC0 | 0xC8 => Event::Other(0),
+        other => Event::Other(other),
     }
 }
 
-/// [`Event::Stop`] as the front end captured it (its C-ABI body of its own).
+/// [`Event::Stop`] from `pins`, the PINC value the front end sampled for its body of its own:
+/// SDA low is a repeated START (see the module docs).
 #[doc(hidden)]
 #[inline(always)]
-pub fn event_stop() -> Event {
-    event(0xA0)
-}
-
-/// Decodes what the front end captured, given the (masked) TWI status it passes to the body.
-/// Only meaningful inside the handler.
-#[inline(always)]
-pub fn event(st: u8) -> Event {
-    match st {
-        0x60 | 0x68 | 0x70 | 0x78 => Event::StartWrite,
-        0x80 | 0x88 | 0x90 | 0x98 => Event::Received(rx()),
-        0xA0 => Event::Stop {
-            // SAFETY: a byte load of a static written by the front end of this interrupt.
-            repeated: unsafe { read_volatile(core::ptr::addr_of!(TWI_PINS)) } & SDA_MASK == 0,
-        },
-        0xA8 | 0xB0 => Event::StartRead,
-        0xB8 => Event::Sent,
-        0xC0 | 0xC8 => Event::ReadDone,
-        0x00 => Event::BusError,
-        other => Event::Other(other),
+pub fn event_stop(pins: u8) -> Event {
+    Event::Stop {
+        repeated: pins & SDA_MASK == 0,
     }
 }
 
@@ -268,8 +254,6 @@ macro_rules! twi_slave_interrupt {
                 "sts {rx}, r24",
                 "lds r24, {tx}",  // the byte to transmit, prepared in advance
                 "sts 0xBB, r24",
-                "in r24, 0x06",   // PINC: SDA for the repeated-START guess
-                "sts {pins}, r24",
                 "ldi r24, 0xC5",  // TWINT | TWEA | TWEN | TWIE
                 "andi r25, 0xF8",
                 "brne 1f",
@@ -321,8 +305,10 @@ macro_rules! twi_slave_interrupt {
                 // Own address + W while the speculative read is ready (nothing served).
                 "60:",
                 $crate::__twi_call!(body_start, [$($start),*]),
-                // STOP / repeated START.
+                // STOP / repeated START, with PINC (SDA for the repeated-START guess) in r24:
+                // sampled after the SCL release (see the module docs).
                 "40:",
+                "in r24, 0x06",
                 $crate::__twi_call!(body_stop, [$($stop),*]),
                 // Every other status: the general body, with the status in r24.
                 "90:",
@@ -330,7 +316,6 @@ macro_rules! twi_slave_interrupt {
                 $crate::__twi_call!(body, [r0, r1, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31]),
                 rx = sym $crate::twi::TWI_RX,
                 tx = sym $crate::twi::TWI_TX,
-                pins = sym $crate::twi::TWI_PINS,
                 body = sym __twi_slave_body,
                 body_rx = sym __twi_slave_body_rx,
                 body_sent = sym __twi_slave_body_sent,
@@ -345,8 +330,8 @@ macro_rules! twi_slave_interrupt {
             $handler($crate::twi::event_general(status))
         }
 
-        extern "C" fn __twi_slave_body_stop() {
-            $handler($crate::twi::event_stop())
+        extern "C" fn __twi_slave_body_stop(pins: u8) {
+            $handler($crate::twi::event_stop(pins))
         }
 
         extern "C" fn __twi_slave_body_done() {

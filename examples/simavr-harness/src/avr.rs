@@ -858,6 +858,8 @@ impl Avr {
         let t =
             self.last_bus_event + (10 * self.freq as u64 / self.scl_hz as u64).saturating_sub(144);
         self.run_until(t)?;
+        // The address's fourth bit (1 for 0x08): SDA is high again after a repeated START.
+        self.set_sda(true);
         self.inner().twcr_writes.clear();
         // A bare START first resets simavr's TWI state: otherwise a slave that was addressed
         // before takes the WRITE flag of START|ADDR|WRITE as a data byte (model quirk).
@@ -906,12 +908,17 @@ impl Avr {
                 .saturating_sub(144)
                 .max(1);
         self.run_until(t)?;
-        // A repeated START to 0x08 leaves SDA low for the address's first bits; a STOP leaves
-        // the bus idle (SDA high). The model sees both as STOP (status 0xA0, as the hardware).
+        // A repeated START to 0x08 leaves SDA low for the address's first bits (0, 0, 0: at
+        // least three bit times after the SCL release, which the firmware may sample in that
+        // time); a STOP leaves the bus idle (SDA high). The model sees both as STOP (status
+        // 0xA0, as the hardware). After a repeated START, `start` lets SDA go high just before
+        // the address.
         self.set_sda(!repeated);
         self.send(ffi::TWI_COND_STOP, 0, 0);
         let r = self.wait_release();
-        self.set_sda(true);
+        if r.is_err() {
+            self.set_sda(true);
+        }
         r?;
         Ok(())
     }
