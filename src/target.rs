@@ -602,7 +602,13 @@ impl Target {
         if self.phase != Phase::Reading {
             return None;
         }
-        self.close_read();
+        // Inlined with `ext`, where it spares the NACK 5 cycles; without, the call costs the
+        // same as the registers the inlined copy needs saved, and the copy 150 B of flash.
+        if PEC {
+            self.close_read_inline();
+        } else {
+            self.close_read();
+        }
         self.transaction = self.transaction.wrapping_add(1);
         // `read_query` is still `selected` (no write came since the read opened), and its
         // response is where it was.
@@ -714,8 +720,32 @@ impl Target {
     /// read's position and PEC, which the next read sets afresh, and changes nothing else.
     #[inline(always)]
     pub fn advance_read_sent(&mut self, sent: u8) -> u8 {
-        let pec = self.step(sent);
-        self.byte_at(self.read_at, pec)
+        // `step` then `byte_at`, with the response's bytes (every byte but the last two of a
+        // read) on one path that tests the position twice, not four times.
+        let (i, end) = (self.read_at, self.read_end);
+        if i < end {
+            let mut pec = self.read_pec;
+            if PEC {
+                pec = pec.update(sent);
+                self.read_pec = pec;
+            }
+            let next = i + 1;
+            self.read_at = next;
+            if next < end {
+                self.served(next)
+            } else if PEC {
+                pec.value()
+            } else {
+                0
+            }
+        } else {
+            // The PEC byte (or, without `ext`, the first padding byte) was sent: past it,
+            // padding, where the position stays.
+            if i == end {
+                self.read_at = i + 1;
+            }
+            0
+        }
     }
 
     /// Bytes of the current read still to come before the 0x00 padding: the rest of the
@@ -797,7 +827,18 @@ impl Target {
         }
     }
 
+    /// The read's side effects (a status read seen, the sequence advanced). One copy, called,
+    /// for STOP and START; with `ext`, [`Target::reopen_read`] inlines
+    /// [`Target::close_read_inline`].
+    #[inline(never)]
     fn close_read(&mut self) {
+        self.close_read_inline();
+    }
+
+    /// [`Target::close_read`], inlined: the NACK that ends a read (an interrupt of every read)
+    /// is spared a call.
+    #[inline(always)]
+    fn close_read_inline(&mut self) {
         if self.read_at == self.read_start {
             return;
         }

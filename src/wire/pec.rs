@@ -28,11 +28,12 @@ impl Pec {
     #[inline]
     pub const fn update(self, byte: u8) -> Pec {
         let v = self.0 ^ byte;
-        let mut r = v ^ (v << 1) ^ (v << 2);
-        if v & 0x80 != 0 {
+        let v1 = v << 1;
+        let mut r = v ^ v1 ^ (v1 << 1);
+        if (v as i8) < 0 {
             r ^= 0x09;
         }
-        if v & 0x40 != 0 {
+        if (v1 as i8) < 0 {
             r ^= 0x07;
         }
         Pec(r)
