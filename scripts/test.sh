@@ -62,8 +62,8 @@ if want boards; then
      && cargo +stable clippy --release --all-targets -- -D warnings)
   say "ATmega328P firmware: build, emulation suite in simavr, budget report"
   # The v1 build fails CI on any budget it exceeds (flash, RAM, the interrupt average, the
-  # stretch, the E-stop latency, no core::fmt); the `ext` build on every budget but flash and
-  # the interrupt average, which it does not meet (issue 4).
+  # stretch, the E-stop latency, no core::fmt); the `ext` build on every budget but flash,
+  # which it does not meet (issue 4).
   AVR_BUDGET_GATE=${AVR_BUDGET_GATE:-1} bash scripts/avr-report.sh
 fi
 
