@@ -636,3 +636,36 @@ fn shipped_scripts_match_the_host_model() {
     );
     let _ = STATUS_CANNON_READY;
 }
+
+/// The firmware tells a repeated START from a STOP (both are TWI status 0xA0) by SDA, sampled
+/// after the SCL release: with the extensions, the PEC of a combined read covers the write
+/// (address bytes included, PROTOCOL.md §5) and that of a plain read only the read. A wrong
+/// guess gives the other PEC, at either bus speed.
+#[test]
+fn repeated_start_is_told_from_stop() {
+    use hull_controller::wire::pec::{read_address, write_address, Pec};
+    let _g = lock();
+    for scl in [100_000, 400_000] {
+        let mut h = Hull::new(&ext_elf(), scl);
+        h.boot().expect("firmware boots");
+        h.settle(2).expect("main loop runs");
+        let combined = wr(&mut h, &[0xF0], 2);
+        let over_write = Pec::new()
+            .update_all(&[write_address(0x08), 0xF0, read_address(0x08), combined[0]])
+            .value();
+        assert_eq!(
+            combined[1], over_write,
+            "{scl} Hz: combined read {combined:02x?}"
+        );
+        w(&mut h, &[0xF0]);
+        let plain = h.read(2).unwrap();
+        let over_read = Pec::new()
+            .update_all(&[read_address(0x08), plain[0]])
+            .value();
+        assert_eq!(plain[1], over_read, "{scl} Hz: plain read {plain:02x?}");
+        assert_ne!(
+            over_write, over_read,
+            "the two PECs must differ for the test to tell"
+        );
+    }
+}
