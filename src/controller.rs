@@ -849,13 +849,17 @@ impl<C: ConfigSource> Controller<C> {
                 let n = t.encode(self.ext.telemetry, &mut buf);
                 put(&buf[..n])
             }
-            Query::Diagnostics => put(&response::diagnostics(
-                &VERSION,
-                all.status,
-                all.last_error,
-                all.battery_centivolts,
-                crate::scale::div(self.uptime_ms(), 1000),
-            )),
+            Query::Diagnostics => {
+                response::diagnostics_into(
+                    out,
+                    &VERSION,
+                    all.status,
+                    all.last_error,
+                    all.battery_centivolts,
+                    crate::scale::div(self.uptime_ms(), 1000),
+                );
+                response::DIAGNOSTICS_LEN
+            }
             Query::Version => put(&VERSION.encode()),
             Query::Counters => {
                 let c = &self.ext.counters;

@@ -795,12 +795,12 @@ impl Options {
 pub const DIAGNOSTICS_LEN: usize = 32;
 
 /// The 0xF1 text being written: bytes past the end are dropped.
-struct Ascii {
-    out: [u8; DIAGNOSTICS_LEN],
+struct Ascii<'a> {
+    out: &'a mut [u8; DIAGNOSTICS_LEN],
     len: usize,
 }
 
-impl Ascii {
+impl Ascii<'_> {
     fn byte(&mut self, b: u8) {
         if let Some(slot) = self.out.get_mut(self.len) {
             *slot = b;
@@ -850,10 +850,23 @@ pub fn diagnostics(
     battery_cv: u16,
     uptime_s: u32,
 ) -> [u8; DIAGNOSTICS_LEN] {
-    let mut a = Ascii {
-        out: [0; DIAGNOSTICS_LEN],
-        len: 0,
-    };
+    let mut out = [0; DIAGNOSTICS_LEN];
+    diagnostics_into(&mut out, version, status, last_error, battery_cv, uptime_s);
+    out
+}
+
+/// [`diagnostics`] written into `out` (every byte of it: the text, then NUL), for a caller
+/// that renders in place.
+pub fn diagnostics_into(
+    out: &mut [u8; DIAGNOSTICS_LEN],
+    version: &Version,
+    status: Status,
+    last_error: u8,
+    battery_cv: u16,
+    uptime_s: u32,
+) {
+    *out = [0; DIAGNOSTICS_LEN];
+    let mut a = Ascii { out, len: 0 };
     a.byte(0xF1);
     a.pair(*b"HC");
     a.decimal(version.major as u32);
@@ -869,12 +882,47 @@ pub fn diagnostics(
     a.decimal(battery_cv as u32);
     a.pair(*b" U");
     a.decimal(uptime_s);
-    a.out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn diagnostics_text_and_in_place() {
+        let v = Version {
+            major: 0,
+            minor: 12,
+            patch: 3,
+            protocol: 1,
+            capabilities: Capabilities::empty(),
+        };
+        let d = diagnostics(&v, Status::from_bits_retain(0x21), 4, 1201, 4_294_967);
+        let text = b"HC0.12.3 S21 E4 B1201 U4294967";
+        assert_eq!(d[0], 0xF1);
+        assert_eq!(&d[1..=text.len()], text);
+        assert!(d[text.len() + 1..].iter().all(|&b| b == 0));
+        // In place: every byte written, whatever the buffer held.
+        let mut out = [0xAA; DIAGNOSTICS_LEN];
+        diagnostics_into(
+            &mut out,
+            &v,
+            Status::from_bits_retain(0x21),
+            4,
+            1201,
+            4_294_967,
+        );
+        assert_eq!(out, d);
+        // The longest text is cut at 31 bytes, never past the buffer.
+        let wide = Version {
+            major: 255,
+            minor: 255,
+            patch: 255,
+            ..v
+        };
+        let d = diagnostics(&wide, Status::all(), 255, u16::MAX, u32::MAX);
+        assert_eq!(&d[1..], b"HC255.255.255 SFF E255 B65535 U");
+    }
 
     #[test]
     fn battery_layout() {
