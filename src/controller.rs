@@ -845,9 +845,8 @@ impl<C: ConfigSource> Controller<C> {
                     uptime_ms: self.uptime_ms(),
                     cannon_ready: self.cannon_ready(),
                 };
-                let mut buf = [0u8; response::TELEMETRY_MAX];
-                let n = t.encode(self.ext.telemetry, &mut buf);
-                put(&buf[..n])
+                // In place (the slot is longer than the longest 0xE5): no buffer, no copy.
+                t.encode_into(self.ext.telemetry, out)
             }
             Query::Diagnostics => {
                 response::diagnostics_into(

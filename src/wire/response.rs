@@ -452,6 +452,13 @@ pub const TELEMETRY_MAX: usize = 25;
 impl Telemetry {
     /// Writes `[0xE5, mask lo, mask hi, fields…]` into `out`; returns the length.
     pub fn encode(&self, fields: TelemetryFields, out: &mut [u8; TELEMETRY_MAX]) -> usize {
+        self.encode_into(fields, out)
+    }
+
+    /// [`Telemetry::encode`] into any buffer (bytes past its end are dropped; the length
+    /// returned is at most `out.len()` and [`TELEMETRY_MAX`]), for a caller that renders in
+    /// place.
+    pub(crate) fn encode_into(&self, fields: TelemetryFields, out: &mut [u8]) -> usize {
         let mut n = 0;
         let mut put = |bytes: &[u8]| {
             for &b in bytes {
@@ -494,7 +501,7 @@ impl Telemetry {
         if has(TelemetryFields::CANNON) {
             put(&[self.cannon_ready as u8]);
         }
-        n.min(TELEMETRY_MAX)
+        n.min(TELEMETRY_MAX).min(out.len())
     }
 
     /// Decodes a 0xE5 response: the fields it names (in its mask) are `Some`.
