@@ -24,7 +24,8 @@ impl Pec {
     /// x⁸ ≡ x² + x + 1, so it is (x² + x + 1)·v: `v ^ v << 1 ^ v << 2`, plus what bits 6 and 7
     /// of `v` carry out of the byte, folded back once more: 0x07 for bit 6, 0x09 for bit 7.
     /// (Folded in as two tests: on AVR that takes one register fewer than two selected
-    /// constants, in the interrupts that receive and send a byte.)
+    /// constants, in the interrupts that receive and send a byte. Tested as the signs of `v`
+    /// and of `v << 1`, which is computed anyway: two instructions fewer than bit masks.)
     #[inline]
     pub const fn update(self, byte: u8) -> Pec {
         let v = self.0 ^ byte;
