@@ -688,25 +688,8 @@ impl Target {
             return;
         }
         // The byte sent is the response's byte here (what `peek_read` gave); past the response
-        // `step` does not use it.
-        self.step(self.served(self.read_at));
-    }
-
-    /// Counts `sent`, the byte at the read's position, as sent: the PEC takes it if it is a
-    /// response byte, and the position moves up to one past the PEC byte, then stays there
-    /// (0x00 padding; `read_end` < 255: no overflow). Returns the PEC.
-    #[inline(always)]
-    fn step(&mut self, sent: u8) -> Pec {
-        let mut pec = self.read_pec;
-        let (i, end) = (self.read_at, self.read_end);
-        if PEC && i < end {
-            pec = pec.update(sent);
-            self.read_pec = pec;
-        }
-        if i <= end {
-            self.read_at = i + 1;
-        }
-        pec
+        // it is not used. The next byte that comes back is not needed.
+        let _ = self.advance_read_sent(self.served(self.read_at));
     }
 
     /// [`Target::advance_read`] then [`Target::peek_read`], for a board that passes `sent`, the
@@ -720,8 +703,11 @@ impl Target {
     /// read's position and PEC, which the next read sets afresh, and changes nothing else.
     #[inline(always)]
     pub fn advance_read_sent(&mut self, sent: u8) -> u8 {
-        // `step` then `byte_at`, with the response's bytes (every byte but the last two of a
-        // read) on one path that tests the position twice, not four times.
+        // `sent` counted (the PEC takes it if it is a response byte; the position moves up to
+        // one past the PEC byte, then stays there: 0x00 padding, and `read_end` < 255, so no
+        // overflow), then the byte at the new position (as `byte_at`), with the response's
+        // bytes (every byte but the last two of a read) on one path that tests the position
+        // twice, not four times.
         let (i, end) = (self.read_at, self.read_end);
         if i < end {
             let mut pec = self.read_pec;

@@ -742,9 +742,8 @@ proptest! {
     }
 }
 
-// The target's PEC of a read combined with a write: the write's PEC is not run byte by byte
-// (only computed when a read or a three-byte frame needs it, from the bytes the target kept, or
-// run on for a write longer than those), so check it on writes of every length.
+// The target's PEC of a read combined with a write covers the whole write, address byte
+// included: check it on writes of every length, longer than the bytes the target keeps too.
 #[cfg(feature = "ext")]
 proptest! {
     #![proptest_config(config())]

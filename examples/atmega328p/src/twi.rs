@@ -9,9 +9,10 @@
 //!    cycle each way, where a push and a pop take four), reads TWSR and the received byte,
 //!    loads the byte to transmit — *prepared in advance* by the handler — into TWDR and writes
 //!    TWCR to release SCL: 18 cycles from vector entry, 24 from TWINT (the vector's `rjmp`
-//!    and the interrupt response included), whatever the state. **The driver owns GPIOR0, GPIOR1 and
-//!    GPIOR2** from [`init`] on; nothing else may use them then (before it, the board's boot
-//!    code keeps the bootloader's reset flags in GPIOR0: `board::__hull_boot_flags`).
+//!    and the interrupt response included), whatever the state. **The driver owns GPIOR0,
+//!    GPIOR1 and GPIOR2** from [`init`] on; nothing else may use them then (before it, the
+//!    board's boot code keeps the bootloader's reset flags in GPIOR0:
+//!    `board::__hull_boot_flags`).
 //! 2. **Handler** (your `fn(Event)`): runs with SCL already released and interrupts still off.
 //!    It consumes the [`Event`] and calls [`set_tx`] with the byte the next read request will
 //!    transmit. The [`twi_slave_interrupt!`](crate::twi_slave_interrupt) macro compiles it
