@@ -103,11 +103,11 @@ pub(crate) fn poll_schedule(next: &mut Option<Instant>, now: Instant, period: Du
     true
 }
 
-/// [`Ticker::lateness`] on a bare next deadline.
+/// [`Ticker::lateness`] on a bare next deadline (`since` is 0 for a deadline not reached).
 pub(crate) fn lateness(next: Option<Instant>, now: Instant) -> Duration {
     match next {
-        Some(next) if now.reached(next) => now.since(next),
-        _ => Duration(0),
+        Some(next) => now.since(next),
+        None => Duration(0),
     }
 }
 
@@ -163,6 +163,18 @@ mod tests {
         assert_eq!(before.since(after).millis(), 0);
     }
 
+    /// The horizon: 2³¹ - 1 ms back is still the past (as `reached` says), 2³¹ is the future.
+    #[test]
+    fn since_at_the_horizon() {
+        let earlier = t(u32::MAX - 2);
+        let last_past = earlier + Duration::from_millis(i32::MAX as u32);
+        assert!(last_past.reached(earlier));
+        assert_eq!(last_past.since(earlier).millis(), i32::MAX as u32);
+        let first_future = last_past + Duration::from_millis(1);
+        assert!(!first_future.reached(earlier));
+        assert_eq!(first_future.since(earlier).millis(), 0);
+    }
+
     #[test]
     fn ticker_across_the_wrap() {
         let mut k = Ticker::new(Duration::from_millis(20));
@@ -179,6 +191,7 @@ mod tests {
     fn ticker_resyncs_after_a_stall() {
         let mut k = Ticker::new(Duration::from_millis(20));
         assert!(k.poll(t(0)));
+        assert_eq!(k.lateness(t(19)).millis(), 0, "not due yet");
         assert_eq!(k.lateness(t(25)).millis(), 5);
         assert!(k.poll(t(500)));
         assert!(!k.poll(t(501)));

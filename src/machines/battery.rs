@@ -308,6 +308,48 @@ mod tests {
         assert_eq!(b.status(&c), BatteryStatus::Low);
     }
 
+    /// "Below" is strict (PROTOCOL.md §3): at the cut-off no fault, at the warning level Ok.
+    #[test]
+    fn thresholds_are_strict() {
+        let s = cfg().adc_scale;
+        let r = raw_for(600);
+        let at = s.centivolts(r);
+        let below = AdcRaw::new(r.get() - 1).unwrap();
+        assert!(s.centivolts(below) < at);
+        let run = |c: &Config, raws: &[AdcRaw]| {
+            let mut b = BatteryMonitor::new(Duration::from_millis(1));
+            let events: std::vec::Vec<_> = (0..)
+                .zip(raws)
+                .map(|(t, &r)| b.poll(Instant::from_millis(t), c, || Some(r)))
+                .collect();
+            (events, b.status(c))
+        };
+        let fault_at = Config {
+            battery_window: 1,
+            cutoff_cv: at,
+            ..cfg()
+        };
+        assert_eq!(run(&fault_at, &[r]), (std::vec![None], BatteryStatus::Low));
+        assert_eq!(
+            run(&fault_at, &[r, below]),
+            (
+                std::vec![None, Some(BatteryEvent::FaultRaised)],
+                BatteryStatus::Fault
+            )
+        );
+        let warn_at = Config {
+            battery_window: 1,
+            cutoff_cv: 100,
+            low_warning_cv: at,
+            ..cfg()
+        };
+        assert_eq!(run(&warn_at, &[r]), (std::vec![None], BatteryStatus::Ok));
+        assert_eq!(
+            run(&warn_at, &[below]),
+            (std::vec![None], BatteryStatus::Low)
+        );
+    }
+
     #[test]
     fn adc_not_ready_retries_next_poll() {
         let c = cfg();

@@ -70,8 +70,10 @@ mod tests {
     #[test]
     fn half_periods_to_the_millisecond() {
         let mut b = Blinker::new();
+        assert!(!b.running());
         let t0 = u32::MAX - 700; // crosses the wrap
         b.start(Instant::from_millis(t0), H);
+        assert!(b.running());
         for (dt, on) in [
             (0, true),
             (499, true),
@@ -94,5 +96,18 @@ mod tests {
         b.start(Instant::from_millis(600), H);
         assert!(!b.is_on());
         assert_eq!(b.poll_at(), Some(Instant::from_millis(1000)));
+    }
+
+    #[test]
+    fn stop_ends_the_phase_off() {
+        let mut b = Blinker::new();
+        b.start(Instant::from_millis(0), H);
+        b.poll(Instant::from_millis(100), H);
+        assert!(b.is_on() && b.running());
+        b.stop();
+        assert!(!b.is_on() && !b.running());
+        assert_eq!(b.poll_at(), None);
+        b.poll(Instant::from_millis(600), H);
+        assert!(!b.is_on(), "a stopped phase does not toggle");
     }
 }

@@ -64,6 +64,26 @@ mod tests {
     }
 
     #[test]
+    fn poll_at_is_the_open_transactions_timeout() {
+        let mut w = BusWatch::new();
+        assert_eq!(w.poll_at(T), None, "nothing open");
+        let t0 = u32::MAX - 10;
+        w.poll(Instant::from_millis(t0), Some(3), T);
+        w.poll(Instant::from_millis(t0.wrapping_add(20)), Some(3), T);
+        assert_eq!(
+            w.poll_at(T),
+            Some(Instant::from_millis(t0.wrapping_add(35)))
+        );
+        w.poll(Instant::from_millis(t0.wrapping_add(21)), Some(4), T);
+        assert_eq!(
+            w.poll_at(T),
+            Some(Instant::from_millis(t0.wrapping_add(56)))
+        );
+        w.poll(Instant::from_millis(t0.wrapping_add(22)), None, T);
+        assert_eq!(w.poll_at(T), None, "closed");
+    }
+
+    #[test]
     fn a_new_transaction_restarts_the_clock() {
         let mut w = BusWatch::new();
         assert!(!w.poll(Instant::from_millis(0), Some(1), T));

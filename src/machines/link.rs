@@ -84,6 +84,18 @@ mod tests {
     }
 
     #[test]
+    fn restart_moves_the_deadline_and_keeps_a_loss() {
+        let mut w = LinkWatch::new();
+        w.frame(Instant::from_millis(0));
+        w.restart(Instant::from_millis(400));
+        assert_eq!(w.poll_at(T), Some(Instant::from_millis(900)));
+        assert!(!w.poll(Instant::from_millis(899), T));
+        assert!(w.poll(Instant::from_millis(900), T));
+        w.restart(Instant::from_millis(1000));
+        assert!(w.lost(), "only a frame restores the link");
+    }
+
+    #[test]
     fn off_when_zero() {
         let mut w = LinkWatch::new();
         w.frame(Instant::from_millis(0));

@@ -118,6 +118,7 @@ mod tests {
         let mut m = Motion::new();
         m.set(Axis::Move, p(100));
         for i in 1..=20 {
+            assert!(!m.settled(), "tick {i}");
             m.tick(5);
             assert_eq!(m.speed(Motor::Left).get(), (i * 5) as i8);
         }
