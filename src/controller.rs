@@ -488,10 +488,8 @@ impl<C: ConfigSource> Controller<C> {
                 self.ext.armed = false;
             }
             #[cfg(feature = "ext")]
-            Command::Set(Setting::LinkTimeout(t)) => {
-                self.ext.link_timeout = t;
-                self.ext.link.restart(now);
-            }
+            // The new timeout counts from this frame: `take` has just told the watch of it.
+            Command::Set(Setting::LinkTimeout(t)) => self.ext.link_timeout = t,
             // Without `ext`, decode never makes these (their codes are unknown).
             #[cfg(not(feature = "ext"))]
             Command::Speed16(..)
@@ -1241,6 +1239,22 @@ mod tests {
                 .get(),
             50
         );
+    }
+
+    /// After a long silence, a link timeout counts from the frame that sets it: no loss at once.
+    #[test]
+    #[cfg(feature = "ext")]
+    fn link_timeout_counts_from_its_own_frame() {
+        let mut h = hull();
+        h.write(t(1), &[0x20, 150]);
+        run(&mut h, 1, 10_000);
+        // 0x61: 100 ms, set 9,999 ms after the last frame.
+        h.write(t(10_000), &pec(&[0x61, 100, 0]));
+        assert_eq!(h.controller().options().link_timeout_ms, 100);
+        run(&mut h, 10_000, 10_099);
+        assert!(!h.controller().options().link_lost);
+        h.tick(t(10_100));
+        assert!(h.controller().options().link_lost);
     }
 
     #[test]
