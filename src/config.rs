@@ -277,4 +277,134 @@ mod tests {
             assert_eq!(c.check(), Err(e));
         }
     }
+
+    #[test]
+    fn errors_and_fixed_print() {
+        use std::format;
+        assert_eq!(
+            format!("{}", ConfigError::BatteryWindow),
+            "battery window outside 1..=16"
+        );
+        assert_eq!(format!("{:?}", Fixed::<()>::new()), "Fixed");
+    }
+
+    /// Every rule at its edges: the last value accepted and the first rejected, on each side.
+    #[test]
+    fn every_rule_at_its_edges() {
+        type Set = fn(&mut Config, u16);
+        /// A rule: its name, how to set the field, values accepted, values rejected, the error.
+        type Rule = (
+            &'static str,
+            Set,
+            &'static [u16],
+            &'static [u16],
+            ConfigError,
+        );
+        let rules: [Rule; 13] = [
+            (
+                "address",
+                |c, v| c.address = v as u8,
+                &[0x08, 0x77],
+                &[0x07, 0x78, 0],
+                ConfigError::Address,
+            ),
+            (
+                "motor",
+                |c, v| c.motor_interval_ms = v,
+                &[1],
+                &[0],
+                ConfigError::ZeroInterval,
+            ),
+            (
+                "battery",
+                |c, v| c.battery_interval_ms = v as _,
+                &[1],
+                &[0],
+                ConfigError::ZeroInterval,
+            ),
+            (
+                "blink",
+                |c, v| c.blink_interval_ms = v,
+                &[1],
+                &[0],
+                ConfigError::ZeroInterval,
+            ),
+            (
+                "i2c",
+                |c, v| c.i2c_timeout_ms = v,
+                &[1],
+                &[0],
+                ConfigError::ZeroInterval,
+            ),
+            (
+                "watchdog",
+                |c, v| c.watchdog_timeout_ms = v,
+                &[1],
+                &[0],
+                ConfigError::ZeroInterval,
+            ),
+            (
+                "ramp",
+                |c, v| c.ramp_step = v as u8,
+                &[1, 100],
+                &[0, 101],
+                ConfigError::RampStep,
+            ),
+            (
+                "track",
+                |c, v| c.track_threshold = v as u8,
+                &[0, 100],
+                &[101],
+                ConfigError::Threshold,
+            ),
+            (
+                "turret",
+                |c, v| c.turret_threshold = v as u8,
+                &[0, 100],
+                &[101],
+                ConfigError::Threshold,
+            ),
+            (
+                "window",
+                |c, v| c.battery_window = v as u8,
+                &[1, Config::MAX_BATTERY_WINDOW as u16],
+                &[0, Config::MAX_BATTERY_WINDOW as u16 + 1],
+                ConfigError::BatteryWindow,
+            ),
+            (
+                "nominal",
+                |c, v| c.nominal_cv = v,
+                &[1],
+                &[0],
+                ConfigError::Voltage,
+            ),
+            // cut-off + hysteresis must fit in u16 (hysteresis at its default).
+            (
+                "cut-off",
+                |c, v| c.cutoff_cv = v,
+                &[u16::MAX - Config::DEFAULT.hysteresis_cv],
+                &[u16::MAX - Config::DEFAULT.hysteresis_cv + 1],
+                ConfigError::Voltage,
+            ),
+            (
+                "hysteresis",
+                |c, v| c.hysteresis_cv = v,
+                &[u16::MAX - Config::DEFAULT.cutoff_cv],
+                &[u16::MAX - Config::DEFAULT.cutoff_cv + 1, u16::MAX],
+                ConfigError::Voltage,
+            ),
+        ];
+        for (name, set, ok, bad, error) in rules {
+            for &v in ok {
+                let mut c = Config::DEFAULT;
+                set(&mut c, v);
+                assert_eq!(c.check(), Ok(()), "{name} {v}");
+            }
+            for &v in bad {
+                let mut c = Config::DEFAULT;
+                set(&mut c, v);
+                assert_eq!(c.check(), Err(error), "{name} {v}");
+            }
+        }
+    }
 }
