@@ -1226,4 +1226,68 @@ mod tests {
         }
         assert_eq!(Code::from(0x77), Code::Unknown(0x77));
     }
+
+    /// Exactly the codes PROTOCOL.md §6–7 adds are extensions, in either build.
+    #[test]
+    fn extension_codes_are_exactly_protocol_md_s() {
+        let codes: std::vec::Vec<u8> = (0..=u8::MAX)
+            .filter(|&c| Code::from(c).is_extension())
+            .collect();
+        assert_eq!(
+            codes,
+            [
+                0x12, 0x13, 0x22, 0x23, 0x33, 0x50, 0x60, 0x61, 0x62, 0xE4, 0xE5, 0xF1, 0xF2, 0xF3,
+                0xF4
+            ]
+        );
+        let queries: std::vec::Vec<u8> = Query::ALL
+            .iter()
+            .filter(|q| q.is_extension())
+            .map(|q| q.code())
+            .collect();
+        assert_eq!(queries, [0xE4, 0xE5, 0xF1, 0xF2, 0xF3, 0xF4]);
+        for q in Query::ALL {
+            assert_eq!(
+                q.is_extension(),
+                Code::from(q.code()).is_extension(),
+                "{q:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn error_codes_from_raw() {
+        for raw in 0..=u8::MAX {
+            match ErrorCode::from_raw(raw) {
+                Some(e) => assert_eq!(e as u8, raw),
+                None => assert!(raw > 7, "{raw}"),
+            }
+        }
+        assert_eq!(ErrorCode::from_raw(4), Some(ErrorCode::PecMismatch));
+    }
+
+    #[test]
+    fn decode_errors_print() {
+        use std::string::ToString;
+        assert_eq!(
+            DecodeError::UnknownCode(0x77).to_string(),
+            "unknown command code 0x77"
+        );
+        assert_eq!(
+            DecodeError::OutOfRange {
+                code: 0x20,
+                data: 201
+            }
+            .to_string(),
+            "data 201 out of range for code 0x20"
+        );
+        assert_eq!(
+            DecodeError::PecMismatch {
+                expected: 0x0A,
+                received: 0xB0
+            }
+            .to_string(),
+            "PEC mismatch: expected 0x0a, received 0xb0"
+        );
+    }
 }
