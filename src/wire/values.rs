@@ -217,6 +217,12 @@ mod tests {
         assert_eq!(Percent::saturating(250).get(), 100);
         assert_eq!(Percent::saturating(-250).get(), -100);
         assert_eq!(Percent::new(-100).unwrap().magnitude(), 100);
+        assert_eq!(Percent::new(-100), Some(Percent::MIN));
+        assert_eq!(Percent::new(100), Some(Percent::MAX));
+        assert_eq!(Percent::new(0), Some(Percent::ZERO));
+        for (v, s) in [(-101, -100), (-100, -100), (7, 7), (100, 100), (101, 100)] {
+            assert_eq!(Percent::saturating(v).get(), s, "{v}");
+        }
     }
 
     #[test]
