@@ -1401,6 +1401,99 @@ mod tests {
         };
     }
 
+    /// A board may sleep until `poll_at` (waking for the bus too) and miss nothing: a
+    /// controller woken only then behaves, output for output and millisecond for millisecond,
+    /// as one ticked every millisecond. Ramps, blink, cannon, the battery check (a voltage
+    /// fault), the I2C timeout and (`ext`) the link-loss failsafe all come due in the run,
+    /// which starts before the wrap.
+    #[test]
+    fn woken_only_at_poll_at_it_misses_nothing() {
+        let start = u32::MAX - 2000;
+        let mut frames: Vec<(u32, Vec<u8>)> = vec![
+            (0, vec![0x20, 200]),
+            (7, vec![0x21, 50]),
+            (301, vec![0x40, 2]),
+            (333, vec![0x32, 20]),
+            (900, vec![0x10, 0]),
+            (1500, vec![0x32, 255]),
+            (2100, vec![0x11, 170]),
+            (3001, vec![0x41, 1]),
+            (3400, vec![0xFF, 0]),
+            (3500, vec![0x21, 150]),
+            (3600, vec![0xFF, 1]),
+            (3601, vec![0x20, 20]),
+        ];
+        #[cfg(feature = "ext")]
+        frames.extend([(50, pec(&[0x61, 150, 0])), (1200, vec![0x31, 1])]);
+        frames.sort();
+        // Transaction 9 left open from +2500 to +2600: the I2C timeout at +2535 and +2570.
+        let open = |ms: u32| (2500..2600).contains(&ms).then_some(9);
+        // A battery period off the motor tick's 20 ms grid, so the motor tick cannot hide it.
+        let config = Config {
+            battery_interval_ms: 1999,
+            battery_window: 1,
+            ..Config::DEFAULT
+        };
+        let new = || Controller::new(config, ResetCause::PowerOn).unwrap();
+        let (mut a, mut b) = (new(), new());
+        let (mut ha, mut hb) = (Board::default(), Board::default());
+        let mut wake = t(start);
+        let mut woken = 0;
+        for ms in 0..5000u32 {
+            let now = t(start.wrapping_add(ms));
+            // The battery goes flat: the check at +3998 finds a voltage fault.
+            if ms == 3000 {
+                (ha.flat_battery, hb.flat_battery) = (true, true);
+            }
+            let frame = frames
+                .iter()
+                .find(|(at, _)| *at == ms)
+                .map(|(_, f)| RawFrame::new(f));
+            let bus_woke = frame.is_some() || open(ms) != open(ms.wrapping_sub(1));
+            for (c, hw, awake) in [
+                (&mut a, &mut ha, true),
+                (&mut b, &mut hb, bus_woke || now == wake),
+            ] {
+                if !awake {
+                    continue;
+                }
+                if let Some(f) = &frame {
+                    c.handle(now, f, hw);
+                }
+                c.watch_bus(now, open(ms));
+                c.tick(now, hw);
+            }
+            if bus_woke || now == wake {
+                woken += 1;
+                wake = b.poll_at(now);
+                assert!(
+                    wake != now && now.since(wake).millis() == 0,
+                    "+{ms}: {wake:?}"
+                );
+                assert_eq!(a.render(), b.render(), "+{ms}");
+            }
+            assert_eq!(a.outputs(), b.outputs(), "+{ms}");
+            assert_eq!((ha.duty, ha.out), (hb.duty, hb.out), "+{ms}");
+            // And the levels it reports are the ones it drove.
+            let levels = b.outputs();
+            for m in Motor::ALL {
+                assert_eq!(levels.motor(m).get(), hb.duty[m.index()], "+{ms}");
+            }
+            for o in Output::ALL {
+                assert_eq!(levels.output(o), hb.out[o.index()], "+{ms}");
+            }
+        }
+        assert!(woken < 600, "{woken} wakes in 5 s");
+        assert!(b.estopped(), "the voltage fault");
+        #[cfg(feature = "ext")]
+        {
+            assert_eq!(a.counters(), b.counters());
+            // At +2535, and at +2570: the transaction was left open after the first.
+            assert_eq!(b.counters().bus_timeouts, 2);
+            assert!(b.counters().link_losses >= 3, "{:?}", b.counters());
+        }
+    }
+
     #[test]
     fn a_fixed_configuration_behaves_as_the_same_value() {
         let mut a = Controller::new(Config::DEFAULT, ResetCause::Watchdog).unwrap();
