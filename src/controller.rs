@@ -1159,6 +1159,21 @@ mod tests {
         h
     }
 
+    #[test]
+    fn hull_poll_at_is_the_controllers() {
+        let mut h = hull();
+        h.write(t(3), &[0x32, 20]);
+        for ms in [3, 10, 22, 23] {
+            h.tick(t(ms));
+            let next = h.poll_at(t(ms));
+            assert_eq!(next, h.controller().poll_at(t(ms)));
+            assert!(
+                t(ms).since(next).millis() == 0 && next != t(ms),
+                "{ms}: {next:?}"
+            );
+        }
+    }
+
     fn wr(h: &mut Hull<Board>, now: Instant, bytes: &[u8], n: usize) -> Vec<u8> {
         h.bus(now, BusEvent::Start(Direction::Write));
         for &b in bytes {
@@ -1484,6 +1499,9 @@ mod tests {
             }
         }
         assert!(woken < 600, "{woken} wakes in 5 s");
+        assert_eq!(b.reset_cause(), ResetCause::PowerOn);
+        let w = Controller::new(config, ResetCause::Watchdog).unwrap();
+        assert_eq!(w.reset_cause(), ResetCause::Watchdog);
         assert!(b.estopped(), "the voltage fault");
         #[cfg(feature = "ext")]
         {

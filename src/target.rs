@@ -1574,6 +1574,13 @@ mod tests {
     fn long_frames_are_counted_not_kept() {
         let f = RawFrame::new(&[0x20; 40]);
         assert_eq!(f.len(), 40);
+        assert!(!f.is_empty());
+        assert!(RawFrame::new(&[]).is_empty(), "an address-only write");
+        assert!(!RawFrame::new(&[0x00]).is_empty());
+        let mut long = RawFrame::new(&[0x20; 300]);
+        assert_eq!(long.len(), 255, "saturating");
+        long.push(1);
+        assert_eq!(long.len(), 255);
         assert_eq!(
             f.decode(0x08),
             Err(wire::DecodeError::WrongLength {
