@@ -1149,6 +1149,15 @@ mod tests {
             *s = bytes[15];
         }
         assert_eq!(seqs, [0, 1, 2]);
+        // A new snapshot keeps the count, and the sequence number lands in 0xEF's byte 15
+        // alone: the battery response beside it is the snapshot's.
+        t.install(&snapshot());
+        t.start(Direction::Read);
+        let bytes: [u8; 16] = core::array::from_fn(|_| t.read_byte());
+        t.stop();
+        assert_eq!((bytes[14], bytes[15]), (0xAA, 3));
+        write(&mut t, &[0xE0]);
+        assert_eq!(read(&mut t, 5)[..5], [1, 2, 3, 4, 5]);
     }
 
     #[test]
