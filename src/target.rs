@@ -1163,15 +1163,62 @@ mod tests {
     #[test]
     fn queue_full_drops_and_counts() {
         let mut t = Target::new(0x08, snapshot());
-        for _ in 0..QUEUE + 2 {
-            write(&mut t, &[0x30, 1]);
+        // Round the ring once first, so that the free slot is not its last.
+        write(&mut t, &[0x31, 1]);
+        assert!(t.take_frame().is_some());
+        for i in 0..QUEUE as u8 {
+            write(&mut t, &[0x30, i]);
         }
+        write(&mut t, &[0x30, 1]);
+        // A long write into the free slot, whose next slot is the oldest frame's: counted,
+        // dropped, and the frames queued are untouched.
+        write(&mut t, &[0x99; 12]);
         assert_eq!(t.take_notes().dropped, 2);
         let mut n = 0;
-        while t.take_frame().is_some() {
+        while let Some(f) = t.take_frame() {
+            assert_eq!(f.kept(), [0x30, n]);
             n += 1;
         }
-        assert_eq!(n, QUEUE);
+        assert_eq!(n as usize, QUEUE);
+    }
+
+    /// A START + W on a read that served nothing (a board's speculative read) is a `start`
+    /// of the write, as `start_write_unserved`; in every other state it changes nothing.
+    #[test]
+    fn start_write_unserved_is_start_on_an_unserved_read() {
+        let fresh = Target::new(0x08, snapshot());
+        let (mut a, mut b) = (fresh.clone(), fresh.clone());
+        for t in [&mut a, &mut b] {
+            write(t, &[0xE0]);
+            t.start(Direction::Read);
+        }
+        assert!(a.start_write_unserved());
+        b.start(Direction::Write);
+        assert_eq!(a, b);
+        for t in [&mut a, &mut b] {
+            t.write(0x30);
+            t.write(1);
+            t.stop();
+        }
+        assert_eq!(a, b);
+        let frames: Vec<_> = core::iter::from_fn(|| a.take_frame()).collect();
+        assert_eq!(frames, [RawFrame::new(&[0xE0]), RawFrame::new(&[0x30, 1])]);
+        // Idle, writing, and a read that served a byte: false, nothing changed.
+        let mut idle = fresh.clone();
+        assert!(!idle.start_write_unserved());
+        assert_eq!(idle, fresh);
+        let mut writing = fresh.clone();
+        writing.start(Direction::Write);
+        writing.write(0x20);
+        let before = writing.clone();
+        assert!(!writing.start_write_unserved());
+        assert_eq!(writing, before);
+        let mut served = fresh.clone();
+        served.start(Direction::Read);
+        served.read_byte();
+        let before = served.clone();
+        assert!(!served.start_write_unserved());
+        assert_eq!(served, before);
     }
 
     #[test]
