@@ -1114,6 +1114,36 @@ mod tests {
         }
     }
 
+    /// A board's `Responses` whose `ext_len` is past the slot: the read stops at the slot's
+    /// end, then its PEC (never bytes past the snapshot).
+    #[test]
+    #[cfg(feature = "ext")]
+    fn an_ext_len_past_the_slot_is_cut_to_it() {
+        for (ext_len, served) in [
+            (EXT_LEN as u8, EXT_LEN),
+            (EXT_LEN as u8 + 1, EXT_LEN),
+            (255, EXT_LEN),
+        ] {
+            let mut r = snapshot();
+            r.ext_len = ext_len;
+            let mut t = Target::new(0x08, r);
+            write(&mut t, &[0xF4]);
+            t.start(Direction::Read);
+            assert_eq!(t.read_remaining(), served + 1, "ext_len {ext_len}");
+            let bytes: Vec<u8> = (0..=served).map(|_| t.read_byte()).collect();
+            t.stop();
+            assert!(
+                bytes[..served].iter().all(|&b| b == 0xF4),
+                "ext_len {ext_len}"
+            );
+            // A plain read: its PEC covers the read address byte, then the bytes served.
+            let pec = Pec::new()
+                .update(read_address(0x08))
+                .update_all(&bytes[..served]);
+            assert_eq!(bytes[served], pec.value(), "ext_len {ext_len}");
+        }
+    }
+
     #[test]
     fn combined_transaction_pec_covers_the_write() {
         let mut t = Target::new(0x08, snapshot());
