@@ -1172,7 +1172,8 @@ mod tests {
         let mut t = Target::new(0x08, snapshot());
         write(&mut t, &[0xEF]);
         let mut seqs = [0u8; 3];
-        for s in seqs.iter_mut() {
+        for (i, s) in seqs.iter_mut().enumerate() {
+            assert_eq!(t.sequence() as usize, i, "the next read's");
             t.start(Direction::Read);
             let bytes: [u8; 16] = core::array::from_fn(|_| t.read_byte());
             t.stop();
@@ -1684,7 +1685,9 @@ mod tests {
     fn abandon_and_transaction_numbers() {
         let mut t = Target::new(0x08, snapshot());
         assert_eq!(t.open_transaction(), None);
+        assert!(t.is_idle());
         t.start(Direction::Write);
+        assert!(!t.is_idle());
         t.write(0x20);
         let id = t.open_transaction().unwrap();
         t.abandon();
