@@ -983,6 +983,9 @@ mod tests {
             [0x21, 0x02, 0x01, 1, 3, 0, 0xFF, 0xFF, 0xCE, 50, 1, 0xFF, 1, 4, 3, 7]
         );
         assert_eq!(AllSensors::decode(&a.encode()), a);
+        assert_eq!(a.last_error_code(), Some(ErrorCode::OutOfRange));
+        let undefined = AllSensors { last_error: 8, ..a };
+        assert_eq!(undefined.last_error_code(), None);
     }
 
     #[test]
