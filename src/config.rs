@@ -221,64 +221,6 @@ mod tests {
     }
 
     #[test]
-    fn rejects_out_of_range() {
-        let bad = [
-            (
-                Config {
-                    address: 0x80,
-                    ..Config::DEFAULT
-                },
-                ConfigError::Address,
-            ),
-            (
-                Config {
-                    motor_interval_ms: 0,
-                    ..Config::DEFAULT
-                },
-                ConfigError::ZeroInterval,
-            ),
-            (
-                Config {
-                    ramp_step: 0,
-                    ..Config::DEFAULT
-                },
-                ConfigError::RampStep,
-            ),
-            (
-                Config {
-                    ramp_step: 101,
-                    ..Config::DEFAULT
-                },
-                ConfigError::RampStep,
-            ),
-            (
-                Config {
-                    turret_threshold: 101,
-                    ..Config::DEFAULT
-                },
-                ConfigError::Threshold,
-            ),
-            (
-                Config {
-                    battery_window: 17,
-                    ..Config::DEFAULT
-                },
-                ConfigError::BatteryWindow,
-            ),
-            (
-                Config {
-                    nominal_cv: 0,
-                    ..Config::DEFAULT
-                },
-                ConfigError::Voltage,
-            ),
-        ];
-        for (c, e) in bad {
-            assert_eq!(c.check(), Err(e));
-        }
-    }
-
-    #[test]
     fn errors_and_fixed_print() {
         use std::format;
         assert_eq!(
@@ -288,7 +230,8 @@ mod tests {
         assert_eq!(format!("{:?}", Fixed::<()>::new()), "Fixed");
     }
 
-    /// Every rule at its edges: the last value accepted and the first rejected, on each side.
+    /// Every rule at its edges: the last value accepted and the first rejected, on each side
+    /// (and 0x80, the first address past 7 bits).
     #[test]
     fn every_rule_at_its_edges() {
         type Set = fn(&mut Config, u16);
@@ -305,7 +248,7 @@ mod tests {
                 "address",
                 |c, v| c.address = v as u8,
                 &[0x08, 0x77],
-                &[0x07, 0x78, 0],
+                &[0x07, 0x78, 0x80, 0],
                 ConfigError::Address,
             ),
             (
@@ -395,15 +338,11 @@ mod tests {
             ),
         ];
         for (name, set, ok, bad, error) in rules {
-            for &v in ok {
+            let ok = ok.iter().map(|&v| (v, Ok(())));
+            for (v, want) in ok.chain(bad.iter().map(|&v| (v, Err(error)))) {
                 let mut c = Config::DEFAULT;
                 set(&mut c, v);
-                assert_eq!(c.check(), Ok(()), "{name} {v}");
-            }
-            for &v in bad {
-                let mut c = Config::DEFAULT;
-                set(&mut c, v);
-                assert_eq!(c.check(), Err(error), "{name} {v}");
+                assert_eq!(c.check(), want, "{name} {v}");
             }
         }
     }
