@@ -1160,6 +1160,14 @@ mod tests {
     }
 
     #[test]
+    fn reports_the_reset_cause_it_was_given() {
+        for cause in [ResetCause::PowerOn, ResetCause::Watchdog] {
+            let c = Controller::new(Config::DEFAULT, cause).unwrap();
+            assert_eq!(c.reset_cause(), cause);
+        }
+    }
+
+    #[test]
     fn hull_poll_at_is_the_controllers() {
         let mut h = hull();
         h.write(t(3), &[0x32, 20]);
@@ -1499,9 +1507,6 @@ mod tests {
             }
         }
         assert!(woken < 600, "{woken} wakes in 5 s");
-        assert_eq!(b.reset_cause(), ResetCause::PowerOn);
-        let w = Controller::new(config, ResetCause::Watchdog).unwrap();
-        assert_eq!(w.reset_cause(), ResetCause::Watchdog);
         assert!(b.estopped(), "the voltage fault");
         #[cfg(feature = "ext")]
         {

@@ -41,7 +41,9 @@ impl LinkWatch {
         }
     }
 
-    /// Restarts the clock at `now` (the option was just switched on).
+    /// Restarts the clock at `now` without a frame: a lost link stays lost (only a frame
+    /// restores it). The controller needs no call of it: the frame that sets a timeout is a
+    /// frame ([`LinkWatch::frame`]), so the timeout counts from it.
     pub fn restart(&mut self, now: Instant) {
         self.last = Some(now);
     }
