@@ -150,4 +150,16 @@ mod tests {
             assert_eq!(o.index(), i);
         }
     }
+
+    /// A board with neither source, as the module docs promise: `None` from both, so the
+    /// controller reports position 0, 0 and no fix.
+    #[test]
+    fn sources_a_board_lacks_say_none() {
+        struct Bare;
+        impl PositionSource for Bare {}
+        impl GpsSource for Bare {}
+        assert_eq!(Bare.position(), None);
+        assert_eq!(Bare.gps(), None);
+        assert_eq!(Bare.gps_precise(), None);
+    }
 }

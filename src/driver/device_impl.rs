@@ -934,6 +934,13 @@ mod tests {
         );
     }
 
+    /// 0xF1's response is 32 bytes (PROTOCOL.md §6), its code and then at most 31 of text,
+    /// and the text type holds exactly that.
+    #[test]
+    fn diagnostics_text_holds_31_bytes() {
+        assert_eq!(DiagnosticsText::new().capacity(), 31);
+    }
+
     #[test]
     fn bad_address() {
         let mut c = core(false);
