@@ -950,6 +950,18 @@ mod tests {
             Error::InvalidInputData
         );
         assert_eq!(c.read_len::<()>(1).unwrap_err(), Error::InvalidInputData);
+        c.address = 0x7F; // the highest 7-bit address is still one
+        assert!(c.frame::<()>(&[0x20, 1]).is_ok());
+        assert_eq!(c.read_len::<()>(1), Ok(1));
+    }
+
+    #[test]
+    fn unpaced_never_waits() {
+        let mut p = Unpaced;
+        for _ in 0..3 {
+            assert_eq!(p.wait_ms(), 0);
+            assert_eq!(p.begin(), Ok(()));
+        }
     }
 
     #[test]
