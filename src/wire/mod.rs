@@ -1291,3 +1291,53 @@ mod tests {
         );
     }
 }
+
+/// The hand-written `Arbitrary` impls, which the fuzz targets build their inputs from: every
+/// value they make is valid, and every valid value can be made.
+#[cfg(all(test, feature = "arbitrary"))]
+mod arbitrary_inputs {
+    use super::response::TelemetryFields;
+    use super::*;
+    use arbitrary::{Arbitrary, Unstructured};
+
+    /// `T` made from every 1-byte (`wide` false) or 2-byte input.
+    fn every<T: for<'a> Arbitrary<'a>>(wide: bool) -> impl Iterator<Item = T> {
+        let n: u32 = if wide { 1 << 16 } else { 1 << 8 };
+        (0..n).map(move |i| {
+            let bytes = (i as u16).to_be_bytes();
+            let input = if wide { &bytes[..] } else { &bytes[1..] };
+            T::arbitrary(&mut Unstructured::new(input)).unwrap()
+        })
+    }
+
+    #[test]
+    fn percent_covers_its_range() {
+        let seen: std::collections::BTreeSet<i8> =
+            every::<Percent>(false).map(|p| p.get()).collect();
+        assert_eq!(seen, (-100..=100).collect());
+    }
+
+    #[test]
+    fn centi_percent_covers_its_range() {
+        let seen: std::collections::BTreeSet<i16> =
+            every::<CentiPercent>(true).map(|p| p.get()).collect();
+        assert_eq!(seen, (-10_000..=10_000).collect());
+    }
+
+    #[test]
+    fn link_timeout_covers_off_and_its_range() {
+        let seen: std::collections::BTreeSet<u16> =
+            every::<LinkTimeout>(true).map(|t| t.millis()).collect();
+        let valid: std::collections::BTreeSet<u16> = core::iter::once(0)
+            .chain(LinkTimeout::MIN_MS..=LinkTimeout::MAX_MS)
+            .collect();
+        assert_eq!(seen, valid);
+    }
+
+    #[test]
+    fn telemetry_fields_cover_every_defined_set() {
+        let seen: std::collections::BTreeSet<u16> =
+            every::<TelemetryFields>(true).map(|f| f.bits()).collect();
+        assert_eq!(seen, (0..=TelemetryFields::all().bits()).collect());
+    }
+}
