@@ -532,6 +532,13 @@ proptest! {
         let mut wrong = buf;
         wrong[0] ^= 1;
         prop_assert!(Telemetry::decode(&wrong[..n]).is_none());
+        // Bits no field has (kept by `from_bits_retain`) change neither the length nor a
+        // byte of the response.
+        let unknown = TelemetryFields::from_bits_retain(mask | !TELEMETRY_MASK);
+        prop_assert_eq!(unknown.response_len(), n);
+        let mut again = [0u8; TELEMETRY_MAX];
+        prop_assert_eq!(t.encode(unknown, &mut again), n);
+        prop_assert_eq!(again, buf);
     }
 
     #[test]

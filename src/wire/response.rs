@@ -404,7 +404,8 @@ impl TelemetryFields {
     /// Size in bytes of each field, in bit order.
     const SIZES: [u8; 10] = [1, 2, 1, 4, 2, 2, 2, 1, 4, 1];
 
-    /// The length of 0xE5's response for these fields: code, mask, fields.
+    /// The length of 0xE5's response for these fields: code, mask, fields. Bits no field
+    /// has count nothing.
     pub const fn response_len(&self) -> usize {
         let mut n = 3;
         let mut i = 0;
@@ -450,7 +451,8 @@ pub struct Telemetry {
 pub const TELEMETRY_MAX: usize = 25;
 
 impl Telemetry {
-    /// Writes `[0xE5, mask lo, mask hi, fields…]` into `out`; returns the length.
+    /// Writes `[0xE5, mask lo, mask hi, fields…]` into `out`; returns the length. Bits of
+    /// `fields` that no field has are left out of the mask.
     pub fn encode(&self, fields: TelemetryFields, out: &mut [u8; TELEMETRY_MAX]) -> usize {
         self.encode_into(fields, out)
     }
@@ -468,6 +470,8 @@ impl Telemetry {
                 n += 1;
             }
         };
+        // Bits no field has (`from_bits_retain` keeps them) are neither reported nor sent.
+        let fields = TelemetryFields::from_bits_truncate(fields.bits());
         let [m0, m1] = fields.bits().to_le_bytes();
         put(&[0xE5, m0, m1]);
         let has = |f| fields.contains(f);
