@@ -117,3 +117,19 @@ fn v1_has_no_pec_framing() {
     // The battery reading is there after the first check.
     assert_ne!(u16::from_le_bytes([got[0], got[1]]), 0);
 }
+
+/// 0xE0's relay byte is the relay's state: closed on a battery above the cut-off, open in
+/// E-stop, closed again after Resume; `Controller::battery` says what 0xE0 serves.
+#[test]
+fn battery_response_reports_the_relay() {
+    let mut h = hull();
+    let now = Instant::from_millis(0);
+    for (write, relay) in [(None, 1), (Some([0xFF, 0]), 0), (Some([0xFF, 1]), 1)] {
+        if let Some(w) = write {
+            h.write(now, &w);
+        }
+        let served = query(&mut h, 0xE0, 5);
+        assert_eq!(served[3], relay, "after {write:02x?}");
+        assert_eq!(h.controller().battery().encode()[..], served[..]);
+    }
+}
