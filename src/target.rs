@@ -1167,6 +1167,21 @@ mod tests {
         assert_eq!(t.take_notes().status_read, None);
     }
 
+    /// 0xEF's status byte is the status byte as a status read sees it, within one snapshot:
+    /// latched until a status read (0xF0 or 0xEF itself), cleared after it.
+    #[test]
+    fn all_sensors_status_follows_a_status_read_in_the_same_snapshot() {
+        let mut r = snapshot();
+        r.error_epoch = 9; // like neither status byte
+        for first in [0xF0, 0xEF] {
+            let mut t = Target::new(0x08, r);
+            write(&mut t, &[first]);
+            assert_eq!(read(&mut t, 1)[0], 0x41, "latched, before a status read");
+            write(&mut t, &[0xEF]);
+            assert_eq!(read(&mut t, 1)[0], 0x01, "cleared by the {first:02X} read");
+        }
+    }
+
     #[test]
     fn sequence_counts_all_sensor_reads() {
         let mut t = Target::new(0x08, snapshot());
