@@ -1182,6 +1182,20 @@ mod tests {
         }
     }
 
+    /// A status read notes the error epoch of the snapshot it was served from, never the
+    /// other buffer's (the controller clears only the errors that read could show).
+    #[test]
+    fn status_read_notes_the_served_snapshots_epoch() {
+        let mut t = Target::new(0x08, snapshot());
+        for epoch in [2, 3, 4] {
+            let mut r = snapshot();
+            r.error_epoch = epoch;
+            t.install(&r); // into the other buffer, then served
+            assert_eq!(read(&mut t, 1)[0], 0x41);
+            assert_eq!(t.take_notes().status_read, Some(epoch));
+        }
+    }
+
     #[test]
     fn sequence_counts_all_sensor_reads() {
         let mut t = Target::new(0x08, snapshot());
