@@ -1159,6 +1159,39 @@ mod tests {
         h
     }
 
+    /// `[0x40 | 0x41, mode]`: 1 holds a light on, 0 off, 2 blinks it from the command on,
+    /// `blink_interval_ms` on and as long off, both lights in one phase.
+    #[test]
+    fn lights_obey_their_mode() {
+        let (front, rear) = (Output::FrontLight.index(), Output::RearLight.index());
+        let half = Config::DEFAULT.blink_interval_ms as u32;
+        let mut h = hull();
+        h.write(t(10), &[0x41, 1]);
+        h.tick(t(10));
+        assert_eq!((h.hw().out[front], h.hw().out[rear]), (false, true));
+        h.write(t(100), &[0x40, 2]);
+        for ms in 100..100 + 4 * half {
+            h.tick(t(ms));
+            let on = (ms - 100) / half % 2 == 0;
+            assert_eq!(h.hw().out[front], on, "front at +{ms}");
+            assert!(h.hw().out[rear], "rear holds on at +{ms}");
+        }
+        let ms = 100 + 4 * half + 7;
+        h.write(t(ms), &[0x41, 2]); // joins the running phase, now on
+        h.tick(t(ms));
+        assert_eq!((h.hw().out[front], h.hw().out[rear]), (true, true));
+        h.tick(t(100 + 5 * half));
+        assert_eq!((h.hw().out[front], h.hw().out[rear]), (false, false));
+        // Off, in what would be an on phase.
+        let ms = 100 + 6 * half;
+        h.write(t(ms), &[0x40, 0]);
+        h.tick(t(ms));
+        assert_eq!((h.hw().out[front], h.hw().out[rear]), (false, true));
+        h.write(t(ms), &[0x41, 0]);
+        h.tick(t(ms));
+        assert_eq!((h.hw().out[front], h.hw().out[rear]), (false, false));
+    }
+
     #[test]
     fn reports_the_reset_cause_it_was_given() {
         for cause in [ResetCause::PowerOn, ResetCause::Watchdog] {
