@@ -1192,6 +1192,24 @@ mod tests {
         assert_eq!((h.hw().out[front], h.hw().out[rear]), (false, false));
     }
 
+    /// Uptime counts from the first frame or tick, across the wrap.
+    #[test]
+    fn uptime_counts_from_the_first_frame_or_tick() {
+        let mut b = Board::default();
+        let mut c = Controller::new(Config::DEFAULT, ResetCause::PowerOn).unwrap();
+        assert_eq!(c.uptime_ms(), 0);
+        c.handle(t(u32::MAX - 9), &RawFrame::new(&[0x30, 1]), &mut b);
+        assert_eq!(c.uptime_ms(), 0);
+        c.tick(t(u32::MAX), &mut b);
+        assert_eq!(c.uptime_ms(), 9);
+        c.handle(t(990), &RawFrame::new(&[0x30, 0]), &mut b);
+        assert_eq!(c.uptime_ms(), 1000);
+        let mut c = Controller::new(Config::DEFAULT, ResetCause::PowerOn).unwrap();
+        c.tick(t(500), &mut b);
+        c.tick(t(1500), &mut b);
+        assert_eq!(c.uptime_ms(), 1000, "from a first tick");
+    }
+
     #[test]
     fn reports_the_reset_cause_it_was_given() {
         for cause in [ResetCause::PowerOn, ResetCause::Watchdog] {

@@ -133,3 +133,33 @@ fn battery_response_reports_the_relay() {
         assert_eq!(h.controller().battery().encode()[..], served[..]);
     }
 }
+
+/// The I2C timeout (PROTOCOL.md §3) in protocol v1: a write the main loop has seen open for
+/// 34 ms is kept; at 35 ms it is abandoned, its partial bytes dropped, and error 6 latched.
+/// The next transaction works.
+#[test]
+fn an_open_write_is_abandoned_at_the_i2c_timeout() {
+    let t = Instant::from_millis;
+    let mut h = hull();
+    h.bus(t(1), BusEvent::Start(Direction::Write));
+    h.bus(t(1), BusEvent::Write(0x30));
+    h.bus(t(1), BusEvent::Write(1));
+    for ms in 1..=35 {
+        h.tick(t(ms)); // first seen open at +1
+        assert!(h.target().open_transaction().is_some(), "open at +{ms}");
+    }
+    h.tick(t(36));
+    assert!(h.target().open_transaction().is_none(), "abandoned at +36");
+    h.bus(t(36), BusEvent::Stop); // the master's late STOP
+    assert!(!h.hw().laser, "the partial write is dropped");
+    h.write(t(37), &[0xEF]);
+    h.bus(t(37), BusEvent::Start(Direction::Read));
+    let all: Vec<u8> = (0..16)
+        .map(|_| h.bus(t(37), BusEvent::Read).unwrap())
+        .collect();
+    h.bus(t(37), BusEvent::Stop);
+    assert_eq!(all[14], 6, "last error: I2C timeout");
+    assert_eq!(all[0] & ERROR_STATE, ERROR_STATE);
+    h.write(t(38), &[0x30, 1]);
+    assert!(h.hw().laser);
+}
