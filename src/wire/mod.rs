@@ -990,6 +990,51 @@ mod tests {
         }
     }
 
+    /// The wire types are complete in either build: every query's code maps back to it, and
+    /// no other byte is a query.
+    #[test]
+    fn every_query_has_its_own_code() {
+        for b in 0..=u8::MAX {
+            let q = Query::ALL.into_iter().find(|q| q.code() == b);
+            assert_eq!(Query::from_code(b), q, "{b:#04x}");
+        }
+    }
+
+    /// The PEC rules of commands, in either build: only the 16-bit writes, 0x50 and 0x61
+    /// always carry a PEC; with PEC mandatory, every write but a probe, the read pointer, a
+    /// query and `FF 00` needs one.
+    #[test]
+    fn pec_rules_of_commands() {
+        let p = Percent::new(5).unwrap();
+        let cp = CentiPercent::new(-500).unwrap();
+        let timeout = LinkTimeout::from_millis(500).unwrap();
+        let fields = response::TelemetryFields::STATUS;
+        // (command, pec_always, needs_pec_when_required)
+        let rules = [
+            (Command::Probe, false, false),
+            (Command::ReadPointer, false, false),
+            (Command::Select(Query::Status), false, false),
+            (Command::Select(Query::Telemetry), false, false),
+            (Command::EmergencyStop, false, false),
+            (Command::Resume, false, true),
+            (Command::Speed(Axis::Move, p), false, true),
+            (Command::Laser(true), false, true),
+            (Command::Ir(false), false, true),
+            (Command::Fire { pulse_ms: 20 }, false, true),
+            (Command::Light(Light::Rear, LightMode::Blink), false, true),
+            (Command::Arm(true), false, true),
+            (Command::Set(Setting::PecRequired(true)), false, true),
+            (Command::Set(Setting::ArmingRequired(false)), false, true),
+            (Command::Speed16(Axis::Elevate, cp), true, true),
+            (Command::SelectTelemetry(fields), true, true),
+            (Command::Set(Setting::LinkTimeout(timeout)), true, true),
+        ];
+        for (c, always, when_required) in rules {
+            assert_eq!(c.pec_always(), always, "{c:?}");
+            assert_eq!(c.needs_pec_when_required(), when_required, "{c:?}");
+        }
+    }
+
     #[test]
     #[cfg(not(feature = "ext"))]
     fn without_ext_every_extension_code_is_unknown() {
