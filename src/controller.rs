@@ -1174,6 +1174,8 @@ mod tests {
             h.tick(t(ms));
             let on = (ms - 100) / half % 2 == 0;
             assert_eq!(h.hw().out[front], on, "front at +{ms}");
+            let levels = h.controller().outputs();
+            assert_eq!(levels.output(Output::FrontLight), on, "reported at +{ms}");
             assert!(h.hw().out[rear], "rear holds on at +{ms}");
         }
         let ms = 100 + 4 * half + 7;
@@ -1208,6 +1210,50 @@ mod tests {
         c.tick(t(500), &mut b);
         c.tick(t(1500), &mut b);
         assert_eq!(c.uptime_ms(), 1000, "from a first tick");
+    }
+
+    /// Each status bit (spec §5) follows what it reports, in either build.
+    #[test]
+    fn status_bits_follow_the_state() {
+        let mut h = hull();
+        let status = |h: &Hull<Board>| h.controller().status().bits();
+        assert_eq!(status(&h), 0x21, "cannon ready, relay closed");
+        assert!(!h.controller().estopped());
+        for (write, bit) in [
+            ([0x30, 1], 0x02),
+            ([0x31, 1], 0x04),
+            ([0x40, 1], 0x08),
+            ([0x41, 2], 0x10),
+            ([0x99, 0], 0x40), // unknown code: error latched
+        ] {
+            let before = status(&h);
+            h.write(t(1), &write);
+            assert_eq!(status(&h), before | bit, "after {write:02x?}");
+        }
+        h.write(t(1), &[0xFF, 0]);
+        assert_eq!(
+            status(&h),
+            0xC0,
+            "E-stop: everything off, relay open, error still latched"
+        );
+        assert!(h.controller().estopped());
+        h.write(t(1), &[0xFF, 1]);
+        assert_eq!(
+            status(&h),
+            0x61,
+            "resumed: cannon ready, relay closed, error latched"
+        );
+        assert!(!h.controller().estopped());
+        // A voltage fault (active) and a latched error: the bit is set either way.
+        let flat = Board {
+            flat_battery: true,
+            ..Board::default()
+        };
+        let mut h = Hull::new(Config::DEFAULT, ResetCause::PowerOn, flat).unwrap();
+        h.tick(t(0));
+        assert_eq!(status(&h), 0xC0, "voltage fault: E-stop, error");
+        h.write(t(1), &[0x99, 0]);
+        assert_eq!(status(&h), 0xC0, "and a latched error");
     }
 
     #[test]
@@ -1722,6 +1768,7 @@ mod tests {
         run(&mut h, 1, 100);
         let fed = h.hw().feeds;
         assert_eq!(fed, 101);
+        assert!(!h.controller().stalled());
         h.tick(t(620)); // the motor tick due at 100 is 520 ms late
         assert_eq!(h.hw().feeds, fed);
         run(&mut h, 621, 700);
