@@ -47,8 +47,8 @@ fn hull() -> Hull<Board> {
     h
 }
 
-fn read(h: &mut Hull<Board>, n: usize) -> Vec<u8> {
-    let now = Instant::from_millis(0);
+/// A plain read of `n` bytes at `now`.
+fn read_at(h: &mut Hull<Board>, now: Instant, n: usize) -> Vec<u8> {
     h.bus(now, BusEvent::Start(Direction::Read));
     let out = (0..n)
         .map(|_| h.bus(now, BusEvent::Read).unwrap())
@@ -57,9 +57,18 @@ fn read(h: &mut Hull<Board>, n: usize) -> Vec<u8> {
     out
 }
 
+fn read(h: &mut Hull<Board>, n: usize) -> Vec<u8> {
+    read_at(h, Instant::from_millis(0), n)
+}
+
+/// `[code]` written, then `n` bytes read, at `now`.
+fn query_at(h: &mut Hull<Board>, now: Instant, code: u8, n: usize) -> Vec<u8> {
+    h.write(now, &[code]);
+    read_at(h, now, n)
+}
+
 fn query(h: &mut Hull<Board>, code: u8, n: usize) -> Vec<u8> {
-    h.write(Instant::from_millis(0), &[code]);
-    read(h, n)
+    query_at(h, Instant::from_millis(0), code, n)
 }
 
 const ERROR_STATE: u8 = 0x40;
@@ -152,12 +161,7 @@ fn an_open_write_is_abandoned_at_the_i2c_timeout() {
     assert!(h.target().open_transaction().is_none(), "abandoned at +36");
     h.bus(t(36), BusEvent::Stop); // the master's late STOP
     assert!(!h.hw().laser, "the partial write is dropped");
-    h.write(t(37), &[0xEF]);
-    h.bus(t(37), BusEvent::Start(Direction::Read));
-    let all: Vec<u8> = (0..16)
-        .map(|_| h.bus(t(37), BusEvent::Read).unwrap())
-        .collect();
-    h.bus(t(37), BusEvent::Stop);
+    let all = query_at(&mut h, t(37), 0xEF, 16);
     assert_eq!(all[14], 6, "last error: I2C timeout");
     assert_eq!(all[0] & ERROR_STATE, ERROR_STATE);
     h.write(t(38), &[0x30, 1]);
