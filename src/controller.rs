@@ -1164,11 +1164,12 @@ mod tests {
     #[test]
     fn lights_obey_their_mode() {
         let (front, rear) = (Output::FrontLight.index(), Output::RearLight.index());
+        let lights = |h: &Hull<Board>| (h.hw().out[front], h.hw().out[rear]);
         let half = Config::DEFAULT.blink_interval_ms as u32;
         let mut h = hull();
         h.write(t(10), &[0x41, 1]);
         h.tick(t(10));
-        assert_eq!((h.hw().out[front], h.hw().out[rear]), (false, true));
+        assert_eq!(lights(&h), (false, true));
         h.write(t(100), &[0x40, 2]);
         for ms in 100..100 + 4 * half {
             h.tick(t(ms));
@@ -1181,17 +1182,17 @@ mod tests {
         let ms = 100 + 4 * half + 7;
         h.write(t(ms), &[0x41, 2]); // joins the running phase, now on
         h.tick(t(ms));
-        assert_eq!((h.hw().out[front], h.hw().out[rear]), (true, true));
+        assert_eq!(lights(&h), (true, true));
         h.tick(t(100 + 5 * half));
-        assert_eq!((h.hw().out[front], h.hw().out[rear]), (false, false));
+        assert_eq!(lights(&h), (false, false));
         // Off, in what would be an on phase.
         let ms = 100 + 6 * half;
         h.write(t(ms), &[0x40, 0]);
         h.tick(t(ms));
-        assert_eq!((h.hw().out[front], h.hw().out[rear]), (false, true));
+        assert_eq!(lights(&h), (false, true));
         h.write(t(ms), &[0x41, 0]);
         h.tick(t(ms));
-        assert_eq!((h.hw().out[front], h.hw().out[rear]), (false, false));
+        assert_eq!(lights(&h), (false, false));
     }
 
     /// Uptime counts from the first frame or tick, across the wrap.

@@ -1344,6 +1344,7 @@ mod arbitrary_inputs {
     use super::response::TelemetryFields;
     use super::*;
     use arbitrary::{Arbitrary, Unstructured};
+    use std::collections::BTreeSet;
 
     /// `T` made from every 1-byte (`wide` false) or 2-byte input.
     fn every<T: for<'a> Arbitrary<'a>>(wide: bool) -> impl Iterator<Item = T> {
@@ -1357,23 +1358,20 @@ mod arbitrary_inputs {
 
     #[test]
     fn percent_covers_its_range() {
-        let seen: std::collections::BTreeSet<i8> =
-            every::<Percent>(false).map(|p| p.get()).collect();
+        let seen: BTreeSet<i8> = every::<Percent>(false).map(|p| p.get()).collect();
         assert_eq!(seen, (-100..=100).collect());
     }
 
     #[test]
     fn centi_percent_covers_its_range() {
-        let seen: std::collections::BTreeSet<i16> =
-            every::<CentiPercent>(true).map(|p| p.get()).collect();
+        let seen: BTreeSet<i16> = every::<CentiPercent>(true).map(|p| p.get()).collect();
         assert_eq!(seen, (-10_000..=10_000).collect());
     }
 
     #[test]
     fn link_timeout_covers_off_and_its_range() {
-        let seen: std::collections::BTreeSet<u16> =
-            every::<LinkTimeout>(true).map(|t| t.millis()).collect();
-        let valid: std::collections::BTreeSet<u16> = core::iter::once(0)
+        let seen: BTreeSet<u16> = every::<LinkTimeout>(true).map(|t| t.millis()).collect();
+        let valid: BTreeSet<u16> = core::iter::once(0)
             .chain(LinkTimeout::MIN_MS..=LinkTimeout::MAX_MS)
             .collect();
         assert_eq!(seen, valid);
@@ -1381,8 +1379,7 @@ mod arbitrary_inputs {
 
     #[test]
     fn telemetry_fields_cover_every_defined_set() {
-        let seen: std::collections::BTreeSet<u16> =
-            every::<TelemetryFields>(true).map(|f| f.bits()).collect();
+        let seen: BTreeSet<u16> = every::<TelemetryFields>(true).map(|f| f.bits()).collect();
         assert_eq!(seen, (0..=TelemetryFields::all().bits()).collect());
     }
 }
