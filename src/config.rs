@@ -22,10 +22,11 @@ pub struct Config {
     pub turret_threshold: u8,
     /// Nominal battery voltage for compensation, in cV (PROTOCOL.md §2: 12.0 V).
     pub nominal_cv: u16,
-    /// Battery check interval in ms (spec §8: 2000).
+    /// Battery check interval in ms (spec §8: 2000), at most
+    /// [`Config::MAX_BATTERY_INTERVAL_MS`].
     pub battery_interval_ms: u16,
     /// Samples in the battery moving average, 1…=[`Config::MAX_BATTERY_WINDOW`]
-    /// (PROTOCOL.md §8: 10).
+    /// (PROTOCOL.md §8: 5).
     pub battery_window: u8,
     /// ADC to centivolts (spec §6.2: Vref 5 V, R1 100 kΩ, R2 22 kΩ).
     pub adc_scale: AdcScale,
@@ -52,6 +53,11 @@ impl Config {
     /// The largest battery moving-average window.
     pub const MAX_BATTERY_WINDOW: u8 = 16;
 
+    /// The longest battery check interval: two samples (the fewest that trip the voltage
+    /// fault) within [`crate::machines::BATTERY_TRIP_MS`], so that a sustained low battery
+    /// trips within the protocol's 10 s (PROTOCOL.md §3).
+    pub const MAX_BATTERY_INTERVAL_MS: u16 = 4_500;
+
     /// The spec's values.
     pub const DEFAULT: Config = Config {
         address: 0x08,
@@ -61,7 +67,7 @@ impl Config {
         turret_threshold: 25,
         nominal_cv: 1200,
         battery_interval_ms: 2000,
-        battery_window: 10,
+        battery_window: 5,
         adc_scale: AdcScale::DEFAULT,
         cutoff_cv: 600,
         hysteresis_cv: 30,
@@ -94,6 +100,9 @@ impl Config {
         }
         if self.battery_window == 0 || self.battery_window > Self::MAX_BATTERY_WINDOW {
             return Err(ConfigError::BatteryWindow);
+        }
+        if self.battery_interval_ms > Self::MAX_BATTERY_INTERVAL_MS {
+            return Err(ConfigError::BatteryInterval);
         }
         if self.nominal_cv == 0 {
             return Err(ConfigError::Voltage);
@@ -192,6 +201,8 @@ pub enum ConfigError {
     Threshold,
     /// The battery window is not within 1…=16.
     BatteryWindow,
+    /// The battery check interval is over [`Config::MAX_BATTERY_INTERVAL_MS`].
+    BatteryInterval,
     /// The nominal voltage is 0, or cut-off + hysteresis overflows.
     Voltage,
 }
@@ -204,6 +215,7 @@ impl fmt::Display for ConfigError {
             ConfigError::RampStep => "ramp step outside 1..=100",
             ConfigError::Threshold => "threshold above 100 %",
             ConfigError::BatteryWindow => "battery window outside 1..=16",
+            ConfigError::BatteryInterval => "battery check interval over 4500 ms",
             ConfigError::Voltage => "nominal voltage zero or cut-off out of range",
         })
     }
@@ -243,7 +255,7 @@ mod tests {
             &'static [u16],
             ConfigError,
         );
-        let rules: [Rule; 13] = [
+        let rules: [Rule; 14] = [
             (
                 "address",
                 |c, v| c.address = v as u8,
@@ -264,6 +276,13 @@ mod tests {
                 &[1],
                 &[0],
                 ConfigError::ZeroInterval,
+            ),
+            (
+                "battery interval",
+                |c, v| c.battery_interval_ms = v as _,
+                &[Config::MAX_BATTERY_INTERVAL_MS],
+                &[Config::MAX_BATTERY_INTERVAL_MS + 1, u16::MAX],
+                ConfigError::BatteryInterval,
             ),
             (
                 "blink",

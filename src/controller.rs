@@ -1252,7 +1252,9 @@ mod tests {
         };
         let mut h = Hull::new(Config::DEFAULT, ResetCause::PowerOn, flat).unwrap();
         h.tick(t(0));
-        assert_eq!(status(&h), 0xC0, "voltage fault: E-stop, error");
+        assert_eq!(status(&h) & 0xC0, 0, "one low sample: no fault yet");
+        h.tick(t(2000));
+        assert_eq!(status(&h), 0xC0, "the second: voltage fault, E-stop, error");
         h.write(t(1), &[0x99, 0]);
         assert_eq!(status(&h), 0xC0, "and a latched error");
     }
@@ -1562,8 +1564,9 @@ mod tests {
         let mut woken = 0;
         for ms in 0..5000u32 {
             let now = t(start.wrapping_add(ms));
-            // The battery goes flat: the check at +3998 finds a voltage fault.
-            if ms == 3000 {
+            // The battery goes flat: the checks at +1999 and +3998 find it low, and the second
+            // raises the voltage fault.
+            if ms == 1000 {
                 (ha.flat_battery, hb.flat_battery) = (true, true);
             }
             let frame = frames
@@ -1672,13 +1675,13 @@ mod tests {
             c
         };
         let mut fault = Controller::new(Config::DEFAULT, ResetCause::Watchdog).unwrap();
-        fault.tick(
-            t(0),
-            &mut Board {
-                flat_battery: true,
-                ..Board::default()
-            },
-        );
+        let mut flat = Board {
+            flat_battery: true,
+            ..Board::default()
+        };
+        // Two low samples: the voltage fault.
+        fault.tick(t(0), &mut flat);
+        fault.tick(t(2000), &mut flat);
         assert!(fault.battery.fault() && fault.estopped());
         let states = [
             (fresh.clone(), 1),

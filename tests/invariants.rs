@@ -836,8 +836,10 @@ fn voltage_fault_latches_estop_opens_the_relay_and_clears_with_hysteresis() {
     rig.run_ms(500);
     assert!(rig.level(Output::Relay) && rig.duty(Motor::Left) > 0);
 
-    // The filtered voltage as this test expects it: a moving average of 10 samples.
+    // The filtered voltage as this test expects it: a moving average of 5 samples.
     let mut window: Vec<f64> = vec![reference_cv(RAW_12V)];
+    // Samples below the cut-off in a row.
+    let mut low_run = 0;
     let mut fault = false;
     let mut raised_at = None;
     let mut cleared = 0;
@@ -859,7 +861,7 @@ fn voltage_fault_latches_estop_opens_the_relay_and_clears_with_hysteresis() {
             rig.tick();
         }
         window.push(reference_cv(raw));
-        if window.len() > 10 {
+        if window.len() > 5 {
             window.remove(0);
         }
         let mean = window.iter().sum::<f64>() / window.len() as f64;
@@ -874,8 +876,15 @@ fn voltage_fault_latches_estop_opens_the_relay_and_clears_with_hysteresis() {
     for (i, &raw) in raws.iter().enumerate() {
         let was = fault;
         let cv = check(&mut rig, raw);
-        // PROTOCOL.md §3: fault below the cut-off, cleared above cut-off + hysteresis.
-        if !fault && cv < CUTOFF_CV {
+        low_run = if reference_cv(raw).round() < CUTOFF_CV as f64 {
+            low_run + 1
+        } else {
+            0
+        };
+        // PROTOCOL.md §3: fault below the cut-off, never at a single low sample, and at the
+        // fourth in a row at the latest (8 s at 2 s a check, within the protocol's 10 s);
+        // cleared above cut-off + hysteresis.
+        if !fault && low_run >= 2 && (cv < CUTOFF_CV || low_run >= 4) {
             fault = true;
         } else if fault && cv > CUTOFF_CV + HYSTERESIS_CV {
             fault = false;

@@ -203,10 +203,11 @@ fn defaults_and_power_on() {
     );
     assert_eq!(reads("wr E0 5\nwr F0 1"), ["b1 04 00 01 00", "21"]);
     // `set` before any other line configures the board before power-on: a flat battery's
-    // first sample is a voltage fault at t=0 (200 → 5.42 V < 6.00 V).
+    // first sample at t=0 (200 → 5.42 V < 6.00 V) opens the relay and reads low; a single low
+    // sample is no voltage fault (PROTOCOL.md §3), the second, at t=2000, is.
     assert_eq!(
-        reads("set battery_raw 200\nwr F0 1\nwr E0 5"),
-        ["c0", "1e 02 00 00 02"]
+        reads("set battery_raw 200\nwr F0 1\nwr E0 5\nrun_ms 2000\nwr F0 1\nwr E0 5"),
+        ["01", "1e 02 00 00 01", "c0", "1e 02 00 00 02"]
     );
     // After power-on, a `set battery_raw` waits for the next check (t=2000).
     assert_eq!(

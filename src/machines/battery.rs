@@ -1,5 +1,21 @@
 //! The battery monitor: a sample every check interval (spec §8: 2000 ms), a moving average
-//! (PROTOCOL.md §8: 10 samples), the voltage fault with hysteresis (PROTOCOL.md §3).
+//! (PROTOCOL.md §8: 5 samples), the voltage fault with hysteresis (PROTOCOL.md §3).
+//!
+//! # When the voltage fault trips
+//!
+//! PROTOCOL.md §3: a battery that falls below the cut-off and stays there trips the fault
+//! within 10 s of the drop, whatever the voltage before; a single low sample never does. The
+//! monitor raises the fault at a sample below the cut-off that follows another one below it
+//! (never at the first), when either
+//!
+//! - the moving average is below the cut-off, or
+//! - the run of samples below the cut-off has lasted so long that the next sample would come
+//!   [`TRIP_MS`] or more after the drop.
+//!
+//! A drop just after a sample is first seen one interval later, so with the spec's 2000 ms
+//! interval the fault trips at the fourth low sample at the latest: at most 8 s after the
+//! drop, whatever the window and the voltage before. [`Config::check`] keeps the interval at
+//! most [`Config::MAX_BATTERY_INTERVAL_MS`], so that two samples fit in [`TRIP_MS`].
 
 use crate::config::Config;
 use crate::scale::{div, AdcRaw};
@@ -7,6 +23,11 @@ use crate::time::{poll_schedule, Duration, Instant};
 use crate::wire::response::BatteryStatus;
 
 const WINDOW: usize = Config::MAX_BATTERY_WINDOW as usize;
+
+/// A run of low samples trips the fault before the next sample would come this long after the
+/// drop: the protocol's 10 s (PROTOCOL.md §3) less a margin for the ADC conversion and a late
+/// poll.
+pub const TRIP_MS: u32 = 9_000;
 // `push` takes ring positions modulo the window with a mask.
 const _: () = assert!(WINDOW.is_power_of_two());
 
@@ -36,6 +57,8 @@ pub struct BatteryMonitor {
     interval: Duration,
     /// A check came due but the ADC had no conversion ready: try at the next poll.
     pending: bool,
+    /// The newest samples below the cut-off, in a row (saturating).
+    low_run: u8,
 }
 
 impl BatteryMonitor {
@@ -50,6 +73,7 @@ impl BatteryMonitor {
             next: None,
             interval,
             pending: false,
+            low_run: 0,
         }
     }
 
@@ -88,8 +112,14 @@ impl BatteryMonitor {
             return None;
         };
         self.pending = false;
-        self.push(config.adc_scale.centivolts(raw), config.battery_window);
-        self.update_fault(config)
+        let cv = config.adc_scale.centivolts(raw);
+        self.push(cv, config.battery_window);
+        self.low_run = if cv < config.cutoff_cv {
+            self.low_run.saturating_add(1)
+        } else {
+            0
+        };
+        self.update_fault(config, interval)
     }
 
     fn push(&mut self, cv: u16, window: u8) {
@@ -117,9 +147,13 @@ impl BatteryMonitor {
         self.average = div(sum + (self.len >> 1) as u32, self.len as u32) as u16;
     }
 
-    fn update_fault(&mut self, config: &Config) -> Option<BatteryEvent> {
+    fn update_fault(&mut self, config: &Config, interval: Duration) -> Option<BatteryEvent> {
         let v = self.filtered_cv()?;
-        if !self.fault && v < config.cutoff_cv {
+        // See the module docs: never at the first low sample; at a later one when the average
+        // is low too, or when the next sample would be too late.
+        let run = self.low_run as u32;
+        let trip = run >= 2 && (v < config.cutoff_cv || (run + 1) * interval.millis() >= TRIP_MS);
+        if !self.fault && trip {
             self.fault = true;
             Some(BatteryEvent::FaultRaised)
         } else if self.fault && v as u32 > config.cutoff_cv as u32 + config.hysteresis_cv as u32 {
@@ -283,7 +317,7 @@ mod tests {
         assert_eq!(
             b.filtered_cv(),
             Some(v2),
-            "window of 10 has forgotten the first"
+            "a window of 5 has forgotten the first"
         );
     }
 
@@ -300,6 +334,7 @@ mod tests {
             b.poll(Instant::from_millis(t), &c, || Some(raw_for(cv)))
         };
         assert_eq!(feed(&mut b, 700), None);
+        assert_eq!(feed(&mut b, 590), None, "a single low sample never trips");
         assert_eq!(feed(&mut b, 590), Some(BatteryEvent::FaultRaised));
         assert_eq!(b.status(&c), BatteryStatus::Fault);
         assert_eq!(feed(&mut b, 620), None, "inside the hysteresis");
@@ -331,9 +366,9 @@ mod tests {
         };
         assert_eq!(run(&fault_at, &[r]), (std::vec![None], BatteryStatus::Low));
         assert_eq!(
-            run(&fault_at, &[r, below]),
+            run(&fault_at, &[r, r, below, below]),
             (
-                std::vec![None, Some(BatteryEvent::FaultRaised)],
+                std::vec![None, None, None, Some(BatteryEvent::FaultRaised)],
                 BatteryStatus::Fault
             )
         );
@@ -348,6 +383,122 @@ mod tests {
             run(&warn_at, &[below]),
             (std::vec![None], BatteryStatus::Low)
         );
+    }
+
+    /// PROTOCOL.md §3: a sustained drop below the cut-off trips the fault within 10 s, whatever
+    /// the voltage before, at every phase of the drop against the 2000 ms check, polled every
+    /// millisecond; the moment is the one the rule in the module docs names.
+    #[test]
+    fn a_sustained_drop_trips_within_10_s_to_the_millisecond() {
+        let c = cfg();
+        let mut worst = 0;
+        for before in [1210u16, 1680, 610, 2500] {
+            for after in [540u16, 0, 599, 300] {
+                for phase in [0u32, 1, 2, 500, 999, 1000, 1001, 1998, 1999] {
+                    let (rb, ra) = (raw_for(before), raw_for(after));
+                    let (vb, va) = (c.adc_scale.centivolts(rb), c.adc_scale.centivolts(ra));
+                    assert!(va < c.cutoff_cv && vb >= c.cutoff_cv);
+                    let mut b = BatteryMonitor::new(Duration::from_millis(2000));
+                    // Samples at 0, 2000, …; the drop at `drop`, 10 s of samples in.
+                    let t0 = u32::MAX - 7_000; // across the clock's wrap
+                    let drop = 10_000 + phase;
+                    let mut tripped = None;
+                    let mut samples: std::vec::Vec<(u32, u16)> = std::vec::Vec::new();
+                    for ms in 0..drop + 12_000 {
+                        let raw = if ms >= drop { ra } else { rb };
+                        let ev = b.poll(Instant::from_millis(t0.wrapping_add(ms)), &c, || {
+                            samples.push((ms, c.adc_scale.centivolts(raw)));
+                            Some(raw)
+                        });
+                        if ev == Some(BatteryEvent::FaultRaised) {
+                            tripped = Some(ms);
+                            break;
+                        }
+                    }
+                    // The expected moment, from the samples: the n-th low one, n >= 2, where
+                    // the window's average is below the cut-off or n = 4.
+                    let lows: std::vec::Vec<_> = samples.iter().filter(|s| s.0 >= drop).collect();
+                    let expected = (2..=lows.len()).find_map(|n| {
+                        let last = samples.len() - lows.len() + n;
+                        let window = &samples[last.saturating_sub(5)..last];
+                        let avg =
+                            window.iter().map(|s| s.1 as f64).sum::<f64>() / window.len() as f64;
+                        (avg.round() < c.cutoff_cv as f64 || n == 4).then(|| lows[n - 1].0)
+                    });
+                    let what = std::format!("{before} cV -> {after} cV at phase {phase}");
+                    assert_eq!(tripped, expected, "{what}");
+                    let late = tripped.expect("tripped") - drop;
+                    assert!(late <= 8_000, "{what}: {late} ms");
+                    worst = worst.max(late);
+                }
+            }
+        }
+        // A drop 1 ms after a check is seen 1999 ms later and trips at the fourth low sample.
+        assert_eq!(worst, 7_999);
+    }
+
+    /// A single low sample never trips, however low and whatever the average does; nor do low
+    /// samples that never come two in a row.
+    #[test]
+    fn a_single_low_sample_never_trips() {
+        let c = cfg();
+        for before in [601u16, 610, 1210] {
+            let mut b = BatteryMonitor::new(Duration::from_millis(1));
+            let mut t = 0;
+            let mut feed = |b: &mut BatteryMonitor, cv| {
+                t += 1;
+                b.poll(Instant::from_millis(t), &c, || Some(raw_for(cv)))
+            };
+            for _ in 0..5 {
+                assert_eq!(feed(&mut b, before), None);
+            }
+            for _ in 0..20 {
+                assert_eq!(feed(&mut b, 0), None, "from {before} cV");
+                assert!(b.filtered_cv().unwrap() < c.cutoff_cv || before > 700);
+                assert_eq!(feed(&mut b, before), None, "from {before} cV");
+                assert!(!b.fault());
+            }
+            // Two in a row with the average below: the fault.
+            assert_eq!(feed(&mut b, 0), None);
+            assert_eq!(feed(&mut b, 0), Some(BatteryEvent::FaultRaised));
+        }
+    }
+
+    /// The run rule follows the interval: the fewest low samples whose next one would come
+    /// [`TRIP_MS`] or more after the drop, and never fewer than two (at 100 ms the average of
+    /// the 16-sample window falls below the cut-off first, at the 16th).
+    #[test]
+    fn the_run_that_trips_follows_the_interval() {
+        let c = Config {
+            battery_window: 16, // an average that stays above the cut-off for long
+            ..cfg()
+        };
+        for (interval, run) in [
+            (2000u32, 4u32),
+            (1000, 8),
+            (3000, 2),
+            (2999, 3),
+            (4500, 2),
+            (100, 16),
+        ] {
+            let mut b = BatteryMonitor::new(Duration::from_millis(interval));
+            let mut t = 0u32;
+            for _ in 0..16 {
+                b.poll(Instant::from_millis(t), &c, || Some(raw_for(1600)));
+                t += interval;
+            }
+            let mut n = 0;
+            loop {
+                n += 1;
+                let ev = b.poll(Instant::from_millis(t), &c, || Some(raw_for(590)));
+                t += interval;
+                if ev.is_some() {
+                    break;
+                }
+                assert!(n < run, "interval {interval}: not tripped at {n}");
+            }
+            assert_eq!(n, run, "interval {interval}");
+        }
     }
 
     #[test]

@@ -13,7 +13,7 @@ mod link;
 mod motion;
 mod supervisor;
 
-pub use battery::{BatteryEvent, BatteryMonitor};
+pub use battery::{BatteryEvent, BatteryMonitor, TRIP_MS as BATTERY_TRIP_MS};
 pub use blink::Blinker;
 pub use bus_watch::BusWatch;
 pub use cannon::{Cannon, CannonState, FireError};
