@@ -381,8 +381,8 @@ fn counters_lines(c: &CountersReport) -> Vec<String> {
             c.rejected[0], c.rejected[1], c.rejected[2], c.rejected[3]
         ),
         format!(
-            "ignored in E-stop {}, fire ignored {}, I2C timeouts {}, link losses {}, dropped {}",
-            c.ignored_in_estop, c.fire_ignored, c.bus_timeouts, c.link_losses, c.dropped
+            "ignored in E-stop {}, fire ignored {}, I2C timeouts {}, link losses {}, refused {}",
+            c.ignored_in_estop, c.fire_ignored, c.bus_timeouts, c.link_losses, c.refused
         ),
         format!(
             "reset cause {} ({cause}), watchdog resets {}",
@@ -928,7 +928,7 @@ mod tests {
             vec![
                 "uptime 1.500 s, frames 40",
                 "rejected: unknown code 1, wrong length 2, out of range 3, PEC 4",
-                "ignored in E-stop 5, fire ignored 6, I2C timeouts 7, link losses 8, dropped 9",
+                "ignored in E-stop 5, fire ignored 6, I2C timeouts 7, link losses 8, refused 9",
                 "reset cause 3 (watchdog), watchdog resets 1",
             ]
         );

@@ -69,8 +69,8 @@ pub struct Counters {
     pub fire_ignored: u16,
     /// Transactions abandoned after the I2C timeout.
     pub bus_timeouts: u16,
-    /// Frames the target dropped because its queue was full.
-    pub dropped: u16,
+    /// Writes the target refused on the bus (NACKed) because its queue was full.
+    pub refused: u16,
     /// Link-loss failsafe activations.
     pub link_losses: u16,
 }
@@ -247,7 +247,7 @@ impl<C: ConfigSource> Controller<C> {
                     ignored_in_estop: 0,
                     fire_ignored: 0,
                     bus_timeouts: 0,
-                    dropped: 0,
+                    refused: 0,
                     link_losses: 0,
                 },
                 pec_required: false,
@@ -584,7 +584,7 @@ impl<C: ConfigSource> Controller<C> {
         if notes.status_read == Some(self.error_epoch) {
             self.error_latched = false;
         }
-        self.count(|c| c.dropped = c.dropped.saturating_add(notes.dropped as u16));
+        self.count(|c| c.refused = c.refused.saturating_add(notes.refused as u16));
     }
 
     /// Watches the target's open transaction (PROTOCOL.md §3). True when it timed out: the
@@ -869,7 +869,7 @@ impl<C: ConfigSource> Controller<C> {
                     fire_ignored: c.fire_ignored,
                     bus_timeouts: c.bus_timeouts,
                     link_losses: c.link_losses,
-                    dropped: c.dropped,
+                    refused: c.refused,
                     reset_cause: self.reset_cause as u8,
                     watchdog_resets: watchdog as u8,
                 }

@@ -51,16 +51,20 @@ pub enum BusEvent {
     Stop,
 }
 
-/// One received write, as many bytes as the master sent (bytes past [`MAX_FRAME`] + 1 are
-/// counted, not kept).
+/// One received write, as many bytes as the master sent; its first [`RawFrame::KEPT`] bytes are
+/// kept, the rest counted (no longer write decodes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct RawFrame {
-    bytes: [u8; MAX_FRAME + 1],
+    bytes: [u8; MAX_FRAME],
     len: u8,
 }
 
 impl RawFrame {
+    /// The bytes a frame keeps: [`MAX_FRAME`] with the extensions, 2 in a protocol v1 build
+    /// (no v1 write is longer).
+    pub const KEPT: usize = if PEC { MAX_FRAME } else { 2 };
+
     /// A frame of these bytes (longer input is counted, not kept).
     pub fn new(bytes: &[u8]) -> RawFrame {
         let mut f = RawFrame::default();
@@ -74,8 +78,10 @@ impl RawFrame {
     #[inline]
     pub fn push(&mut self, b: u8) {
         let len = self.len;
-        if let Some(slot) = self.bytes.get_mut(len as usize) {
-            *slot = b;
+        if (len as usize) < Self::KEPT {
+            if let Some(slot) = self.bytes.get_mut(len as usize) {
+                *slot = b;
+            }
         }
         // Not `saturating_add`: on AVR this compare-and-increment is half its code.
         if len != u8::MAX {
@@ -93,9 +99,9 @@ impl RawFrame {
         self.len == 0
     }
 
-    /// The bytes kept: all of them when the frame is no longer than [`MAX_FRAME`] + 1.
+    /// The bytes kept: all of them when the frame is no longer than [`RawFrame::KEPT`].
     pub fn kept(&self) -> &[u8] {
-        let n = (self.len as usize).min(self.bytes.len());
+        let n = (self.len as usize).min(Self::KEPT);
         self.bytes.get(..n).unwrap_or(&[])
     }
 
@@ -105,7 +111,7 @@ impl RawFrame {
         // An over-long frame is unknown exactly when `wire::decode` says so of the code alone
         // (which, without the `ext` feature, includes the extension codes). One call of
         // `wire::decode` for both cases (flash).
-        let long = self.len() > MAX_FRAME;
+        let long = self.len() > Self::KEPT;
         let bytes = if long {
             self.bytes.get(..1).unwrap_or(&[])
         } else {
@@ -266,8 +272,8 @@ pub struct ReadNotes {
     /// The [`Responses::error_epoch`] of the snapshot whose status byte was last read, if one
     /// was.
     pub status_read: Option<u8>,
-    /// Frames dropped because the queue was full.
-    pub dropped: u8,
+    /// Writes refused on the bus (a data byte NACKed) because the queue was full.
+    pub refused: u8,
 }
 
 /// `n + 1`, staying at 255: a compare and an add on AVR, where `saturating_add` compiles to
@@ -289,11 +295,12 @@ fn patch(snapshot: &mut [u8; SNAPSHOT], status_was_read: bool, sequence: u8) {
     snapshot[at::ALL_SENSORS as usize + AllSensors::SEQUENCE_INDEX] = sequence;
 }
 
-/// Frames the target holds for the main loop.
-pub const QUEUE: usize = 4;
+/// Frames the target holds for the main loop: eight back-to-back writes are never refused
+/// (PROTOCOL.md §1), whatever the main loop is doing while they arrive.
+pub const QUEUE: usize = 8;
 
-/// Bytes of one queue slot: the five bytes a [`RawFrame`] keeps, then its length.
-const SLOT: usize = MAX_FRAME + 2;
+/// Bytes of one queue slot: the bytes a [`RawFrame`] keeps, then its length.
+const SLOT: usize = RawFrame::KEPT + 1;
 
 /// Bytes of the queue's ring: [`QUEUE`] slots and one more, the one the open write is received
 /// into (never a queued frame's).
@@ -309,6 +316,38 @@ const fn next_slot(at: u8) -> u8 {
     } else {
         n
     }
+}
+
+/// The writes that closed while the queue was full, kept so that nothing acknowledged is lost
+/// (PROTOCOL.md §1).
+///
+/// With the queue full the target refuses every further data byte of a write ([`Target::acks_next`]),
+/// but it cannot refuse a write's first byte, which says whether the write is an E-stop, nor
+/// the data byte of an `0xFF` write, which says whether it is `FF 00`. So what can still close
+/// is a write of one byte, or an `0xFF` write (`FF d`, or `FF 00 pec` with PEC framing). Each
+/// is kept here, in a form that does not grow, and handed to the main loop after the queued
+/// frames ([`Target::take_frame`]) as the frames that have the same effect, in this order:
+///
+/// 1. the last rejected one (a one-byte write that is not a query or the read pointer, or an
+///    `0xFF` write with bad data or a bad PEC), so its error is latched;
+/// 2. the last one-byte query (its response is selected at once, as always; the controller
+///    hears of it too);
+/// 3. `FF 00`, if an E-stop was among them;
+/// 4. `FF 01`, if a resume came after the last E-stop among them (a resume before an E-stop
+///    has no effect that lasts).
+///
+/// Until they have all been taken the queue counts as full, so no later write overtakes them.
+///
+/// Kept as four entries, one per kind in that order, each laid out as a queue slot (the bytes,
+/// then the length; 0: empty).
+type Overflow = [[u8; SLOT]; 4];
+
+/// [`Overflow`]'s entries.
+mod kind {
+    pub const REJECT: usize = 0;
+    pub const SELECT: usize = 1;
+    pub const ESTOP: usize = 2;
+    pub const RESUME: usize = 3;
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -372,6 +411,16 @@ pub struct Target {
     address_pecs: [Pec; 2],
     /// The last write closed was an Emergency Stop ([`Target::take_estop`]): 0 or 1.
     estop: u8,
+    /// The open write's next data byte is refused (NACKed): the queue can take no more of it
+    /// ([`Target::acks_next`]).
+    refuse: bool,
+    /// What closed while the queue was full ([`Overflow`]).
+    overflow: Overflow,
+    /// Entries of `overflow` in use: while any is, the queue counts as full.
+    overflowed: u8,
+    /// The open write so far is what an E-stop begins with (`FF`, and with PEC framing
+    /// `FF 00`): its next byte is taken even with the queue full.
+    estop_prefix: bool,
     /// The staging snapshot's 0xEF status and sequence bytes are what [`Target::flip`] would
     /// patch in ([`Target::seal`]): set by `seal`, cleared by anything that could change them.
     sealed: bool,
@@ -404,7 +453,7 @@ impl Target {
             sequence: 0,
             notes: ReadNotes {
                 status_read: None,
-                dropped: 0,
+                refused: 0,
             },
             queue: [0; RING],
             queue_head: 0,
@@ -415,6 +464,10 @@ impl Target {
                 Pec::new().update(read_address(address)),
             ],
             estop: 0,
+            refuse: false,
+            overflow: [[0; SLOT]; 4],
+            overflowed: 0,
+            estop_prefix: false,
             sealed: false,
         }
     }
@@ -519,7 +572,12 @@ impl Target {
                 None
             }
             BusEvent::Write(b) => {
-                self.write(b);
+                // A byte after `acks_next` said false was NACKed: the write is refused.
+                if self.refuse {
+                    self.refused();
+                } else {
+                    self.write(b);
+                }
                 None
             }
             BusEvent::Read => Some(self.read_byte()),
@@ -573,6 +631,8 @@ impl Target {
     fn begin_write(&mut self) {
         self.phase = Phase::Writing;
         self.rx_len = 0;
+        // A write's first byte is always acknowledged: it may be an E-stop.
+        self.refuse = false;
         if PEC {
             self.write_pec = self.address_pecs[0];
         }
@@ -619,7 +679,11 @@ impl Target {
         Some(self.peek_first())
     }
 
-    /// The master wrote `b`. Ignored outside a write.
+    /// The master wrote `b` and the board acknowledged it. Ignored outside a write.
+    ///
+    /// A byte the board NACKed, as [`Target::acks_next`] asked, is not written: call
+    /// [`Target::refused`] for it ([`Target::event`] does, for a [`BusEvent::Write`] that came
+    /// after `acks_next` said false).
     #[inline]
     pub fn write(&mut self, b: u8) {
         if self.phase == Phase::Writing {
@@ -643,7 +707,48 @@ impl Target {
             if PEC {
                 self.write_pec = self.write_pec.update(b);
             }
+            // Whether the next byte is taken (PROTOCOL.md §1, §3): with room in the queue,
+            // always; with the queue full, only as far as an E-stop needs.
+            let ff = u8::from(Code::EmergencyStop);
+            let prefix = if len == 0 {
+                b == ff
+            } else {
+                PEC && len == 1 && b == 0 && self.estop_prefix
+            };
+            // Only PEC framing reads it back (protocol v1: an E-stop is two bytes).
+            if PEC {
+                self.estop_prefix = prefix;
+            }
+            self.refuse = !prefix && self.full();
         }
+    }
+
+    /// The queue takes no more frames: its slots are in use, or some of what closed while it
+    /// was full is still to come out ([`Overflow`]).
+    #[inline(always)]
+    fn full(&self) -> bool {
+        (self.queue_len as usize) >= QUEUE || self.overflowed != 0
+    }
+
+    /// The board NACKed the open write's next byte, as [`Target::acks_next`] asked: the write
+    /// is refused, counted ([`ReadNotes::refused`]) and forgotten, and the target is idle (the
+    /// peripheral no longer listens to that write). [`Target::event`] calls it for a
+    /// [`BusEvent::Write`] that came after `acks_next` said false; a board whose peripheral
+    /// reports the NACKed byte apart (the AVR TWI's status 0x88) calls it for that byte.
+    #[inline]
+    pub fn refused(&mut self) {
+        self.notes.refused = inc(self.notes.refused);
+        self.abandon();
+    }
+
+    /// Whether the next data byte of the open write is to be acknowledged. A board asks after
+    /// every [`Target::start`] and [`Target::write`] of a write, and NACKs the next byte when
+    /// this is false (the AVR TWI clears TWEA; the RP2040's I2C sets `IC_SLV_DATA_NACK_ONLY`);
+    /// the master's write then fails and it can retry. False only while the queue is full
+    /// ([`QUEUE`]), and never for the first byte of a write or for what an E-stop needs.
+    #[inline(always)]
+    pub fn acks_next(&self) -> bool {
+        !self.refuse
     }
 
     /// [`Target::peek_read`] of a read that has served no byte yet, such as a board's
@@ -769,6 +874,10 @@ impl Target {
     fn close_write(&mut self) {
         let len = self.rx_len;
         self.rx_len = 0;
+        self.refuse = false;
+        if PEC {
+            self.estop_prefix = false;
+        }
         // What `wire::decode` would make of the frame, without decoding it (which keeps the
         // board's interrupt short): only a query code decodes to `Select`; `[q]` and `[q, x]`
         // always do, `[q, x, pec]` when its PEC is right, which is when the PEC of the whole
@@ -784,6 +893,7 @@ impl Target {
         // The frame was received into the ring's free slot: queuing it is storing its length
         // and moving the tail on.
         let tail = self.queue_tail;
+        let full = self.full();
         let Some(slot) = self
             .queue
             .get_mut(tail as usize..)
@@ -792,25 +902,102 @@ impl Target {
             return;
         };
         let (first, second) = (slot[0], slot[1]);
-        if let Some(q) = Query::accepted(first) {
+        let query = Query::accepted(first);
+        if let Some(q) = query {
             if len <= 2 || pec_right() {
                 self.selected = q;
             }
         }
-        if self.queue_len as usize >= QUEUE {
-            self.notes.dropped = inc(self.notes.dropped);
-            return;
-        }
-        slot[SLOT - 1] = len;
-        self.queue_tail = next_slot(tail);
-        self.queue_len += 1;
         // What `wire::decode` makes `Command::EmergencyStop` of: `[FF, 00]`, or `[FF, 00, pec]`
         // when its PEC is right (the write's running PEC is 0, as for a query above). The
-        // controller obeys it even when PEC is required and whatever its state. Only a frame
-        // queued for the controller is flagged, so the board and the controller agree.
-        if first == u8::from(Code::EmergencyStop) && second == 0 && (len == 2 || pec_right()) {
+        // controller obeys it even when PEC is required and whatever its state.
+        let estop =
+            first == u8::from(Code::EmergencyStop) && second == 0 && (len == 2 || pec_right());
+        slot[SLOT - 1] = len;
+        if estop {
             self.estop = 1;
         }
+        if !full {
+            self.queue_tail = next_slot(tail);
+            self.queue_len += 1;
+        } else {
+            // The queue is full: only what `write` let through got here, all of it
+            // acknowledged. Nothing acknowledged is lost.
+            self.overflow_write(estop, query.is_some());
+        }
+    }
+
+    /// Keeps a write that closed while the queue was full ([`Overflow`]). Not inlined: it runs
+    /// only then.
+    #[inline(never)]
+    fn overflow_write(&mut self, estop: bool, query: bool) {
+        // The write, as it was received into the free slot.
+        let Some(&image) = self
+            .queue
+            .get(self.queue_tail as usize..)
+            .and_then(|q| q.first_chunk::<SLOT>())
+        else {
+            return;
+        };
+        let (first, second, len) = (image[0], image[1], image[SLOT - 1]);
+        let k = if estop {
+            // A resume before it has no effect that lasts.
+            self.drop_overflow(kind::RESUME);
+            kind::ESTOP
+        } else if first == u8::from(Code::EmergencyStop) && len == 2 && second == 1 {
+            kind::RESUME
+        } else if len == 1 && first == 0 {
+            // The read pointer: nothing to do.
+            return;
+        } else if len == 1 && query {
+            kind::SELECT
+        } else {
+            kind::REJECT
+        };
+        if let Some(e) = self.overflow.get_mut(k) {
+            if e[SLOT - 1] == 0 {
+                self.overflowed += 1;
+            }
+            *e = image;
+        }
+    }
+
+    /// Empties entry `k` of the overflow.
+    fn drop_overflow(&mut self, k: usize) {
+        if let Some(e) = self.overflow.get_mut(k) {
+            if e[SLOT - 1] != 0 {
+                e[SLOT - 1] = 0;
+                self.overflowed -= 1;
+            }
+        }
+    }
+
+    /// Queues the first entry of the overflow into the empty queue, as the write that closed;
+    /// false when the overflow is empty.
+    #[inline(never)]
+    fn replay_overflow(&mut self) -> bool {
+        if self.overflowed == 0 {
+            return false;
+        }
+        let tail = self.queue_tail;
+        for e in self.overflow.iter_mut() {
+            if e[SLOT - 1] == 0 {
+                continue;
+            }
+            if let Some(slot) = self
+                .queue
+                .get_mut(tail as usize..)
+                .and_then(|q| q.first_chunk_mut::<SLOT>())
+            {
+                *slot = *e;
+            }
+            e[SLOT - 1] = 0;
+            self.overflowed -= 1;
+            self.queue_tail = next_slot(tail);
+            self.queue_len = 1;
+            return true;
+        }
+        false
     }
 
     /// The read's side effects (a status read seen, the sequence advanced). One copy, called,
@@ -861,19 +1048,20 @@ impl Target {
     /// its PEC right (a wrong PEC, a longer frame or `FF 01` is not flagged). Clears the flag.
     ///
     /// For an interrupt-driven board, to cut the motors in the interrupt itself instead of
-    /// waiting for the main loop (PROTOCOL.md §3 gives the E-stop 1 ms). The frame is queued as
-    /// usual ([`Target::take_frame`]) and the controller latches the E-stop from it; a frame
-    /// dropped because the queue was full is not flagged. Until the controller has handled
-    /// the frame, the board should hold its motors at duty 0 against the controller's
-    /// earlier state (see the ATmega328P firmware).
+    /// waiting for the main loop (PROTOCOL.md §3 gives the E-stop 1 ms). The frame reaches the
+    /// controller as usual ([`Target::take_frame`], also when it closed with the queue full),
+    /// and the controller latches the E-stop from it. Until [`Target::take_frame`] has returned
+    /// `None` (every frame before and including it handled), the board should hold its motors
+    /// at duty 0 against the controller's earlier state (see the ATmega328P firmware).
     #[inline]
     pub fn take_estop(&mut self) -> bool {
         core::mem::take(&mut self.estop) != 0
     }
 
-    /// The next frame for the main loop, oldest first.
+    /// The next frame for the main loop, oldest first; after the queued ones, those that closed
+    /// while the queue was full (see [`Overflow`]).
     pub fn take_frame(&mut self) -> Option<RawFrame> {
-        if self.queue_len == 0 {
+        if self.queue_len == 0 && !self.replay_overflow() {
             return None;
         }
         // Byte by byte: on AVR a `memcpy` call costs more than the copy, and this runs with
@@ -883,9 +1071,15 @@ impl Target {
             .queue
             .get(h as usize..)
             .and_then(|q| q.first_chunk::<SLOT>())
-            .map(|&[a, b, c, d, e, len]| RawFrame {
-                bytes: [a, b, c, d, e],
-                len,
+            .map(|slot| {
+                let mut bytes = [0; MAX_FRAME];
+                for (d, s) in bytes.iter_mut().zip(slot.iter().take(RawFrame::KEPT)) {
+                    *d = *s;
+                }
+                RawFrame {
+                    bytes,
+                    len: slot[SLOT - 1],
+                }
             });
         self.queue_head = next_slot(h);
         self.queue_len -= 1;
@@ -988,6 +1182,7 @@ impl Target {
     /// Abandons the open transaction (after an I2C timeout): its partial write is dropped.
     pub fn abandon(&mut self) {
         self.rx_len = 0;
+        self.refuse = false;
         self.phase = Phase::Idle;
     }
 
@@ -1037,10 +1232,11 @@ mod tests {
         }
     }
 
+    /// A whole write, its bytes as bus events (a byte after `acks_next` said false is NACKed).
     fn write(t: &mut Target, bytes: &[u8]) {
         t.start(Direction::Write);
         for &b in bytes {
-            t.write(b);
+            t.event(BusEvent::Write(b));
         }
         t.stop();
     }
@@ -1221,25 +1417,142 @@ mod tests {
     }
 
     #[test]
-    fn queue_full_drops_and_counts() {
+    fn a_full_queue_refuses_the_next_data_byte_and_counts_it() {
         let mut t = Target::new(0x08, snapshot());
         // Round the ring once first, so that the free slot is not its last.
         write(&mut t, &[0x31, 1]);
         assert!(t.take_frame().is_some());
         for i in 0..QUEUE as u8 {
-            write(&mut t, &[0x30, i]);
+            t.start(Direction::Write);
+            assert!(t.acks_next());
+            t.write(0x30);
+            assert!(t.acks_next(), "room for frame {i}");
+            t.write(i);
+            assert!(t.acks_next());
+            t.stop();
         }
-        write(&mut t, &[0x30, 1]);
-        // A long write into the free slot, whose next slot is the oldest frame's: counted,
-        // dropped, and the frames queued are untouched.
+        // Full: the first byte is taken, the next refused; the write is forgotten.
+        t.start(Direction::Write);
+        assert!(t.acks_next(), "a first byte is always acknowledged");
+        t.write(0x30);
+        assert!(!t.acks_next());
+        t.event(BusEvent::Write(1));
+        assert!(t.is_idle(), "a refused write ends there");
+        t.stop();
+        // A long write into the free slot, whose next slot is the oldest frame's: refused
+        // after its first byte, and the frames queued are untouched.
         write(&mut t, &[0x99; 12]);
-        assert_eq!(t.take_notes().dropped, 2);
+        assert_eq!(t.take_notes().refused, 2);
         let mut n = 0;
         while let Some(f) = t.take_frame() {
             assert_eq!(f.kept(), [0x30, n]);
             n += 1;
         }
         assert_eq!(n as usize, QUEUE);
+        // Room again: taken, not refused.
+        write(&mut t, &[0x30, 1]);
+        assert_eq!(t.take_frame(), Some(RawFrame::new(&[0x30, 1])));
+        assert_eq!(t.take_notes().refused, 0);
+    }
+
+    fn full() -> Target {
+        let mut t = Target::new(0x08, snapshot());
+        for i in 0..QUEUE as u8 {
+            write(&mut t, &[0x20, i]);
+        }
+        t
+    }
+
+    fn take_all(t: &mut Target) -> Vec<Vec<u8>> {
+        core::iter::from_fn(|| t.take_frame().map(|f| f.kept().to_vec())).collect()
+    }
+
+    /// PROTOCOL.md §1, §3: `FF 00` is never refused and always acts, whatever the queue holds:
+    /// flagged at once, and handled after the frames queued before it.
+    #[test]
+    fn with_the_queue_full_an_estop_is_never_refused() {
+        let mut t = full();
+        t.start(Direction::Write);
+        t.write(0xFF);
+        assert!(t.acks_next(), "an 0xFF write may be an E-stop");
+        t.write(0x00);
+        assert_eq!(t.acks_next(), PEC, "FF 00 pec, with PEC framing");
+        t.stop();
+        assert!(t.take_estop());
+        if PEC {
+            let pec = Pec::new().update_all(&[0x10, 0xFF, 0x00]).value();
+            write(&mut t, &[0xFF, 0x00, pec]);
+            assert!(t.take_estop(), "FF 00 pec");
+            // FF 00 with a wrong PEC: kept, to be rejected.
+            write(&mut t, &[0xFF, 0x00, pec ^ 1]);
+            assert!(!t.take_estop());
+        }
+        assert_eq!(t.take_notes().refused, 0);
+        let mut want: Vec<Vec<u8>> = (0..QUEUE as u8).map(|i| vec![0x20, i]).collect();
+        if PEC {
+            // The rejected one, then the last E-stop as it came.
+            let pec = Pec::new().update_all(&[0x10, 0xFF, 0x00]).value();
+            want.extend([vec![0xFF, 0x00, pec ^ 1], vec![0xFF, 0x00, pec]]);
+        } else {
+            want.push(vec![0xFF, 0x00]);
+        }
+        assert_eq!(take_all(&mut t), want);
+    }
+
+    /// What can close with the queue full, kept and handed over after the queue in the
+    /// documented order; until then later writes are refused, so none overtakes them.
+    #[test]
+    fn what_closes_with_the_queue_full_comes_after_the_queue() {
+        let mut t = full();
+        write(&mut t, &[0x99]); // unknown, one byte: to be rejected
+        write(&mut t, &[0x20]); // one byte of a two-byte command: to be rejected
+        write(&mut t, &[0x00]); // the read pointer: nothing
+        write(&mut t, &[0xE1]); // a query: selected now, and handed over
+        assert_eq!(t.selected(), Query::Position);
+        write(&mut t, &[0xFF, 1]); // resume, superseded by the E-stop after it
+        write(&mut t, &[0xFF, 0]);
+        write(&mut t, &[0xFF, 1]); // resume after the E-stop
+        write(&mut t, &[0xFF, 5]); // out of range: to be rejected
+                                   // Refused: more than the code byte of any other write, and the PEC of a resume.
+        write(&mut t, &[0x20, 0x80]);
+        write(&mut t, &[0xFF, 1, 0x12]);
+        write(&mut t, &[0xFF, 0, 1, 2]);
+        assert!(t.take_estop());
+        assert_eq!(t.take_notes().refused, 3);
+        // The queue, then the overflow; a frame taken makes room, but the queue counts as full
+        // until the overflow is handed over too.
+        assert_eq!(t.take_frame(), Some(RawFrame::new(&[0x20, 0])));
+        write(&mut t, &[0x30, 1]);
+        assert_eq!(t.take_notes().refused, 1, "no write overtakes the overflow");
+        let mut want: Vec<Vec<u8>> = (1..QUEUE as u8).map(|i| vec![0x20, i]).collect();
+        want.extend([vec![0xFF, 5], vec![0xE1], vec![0xFF, 0], vec![0xFF, 1]]);
+        assert_eq!(take_all(&mut t), want);
+        // Then writes are taken again.
+        write(&mut t, &[0x30, 1]);
+        assert_eq!(take_all(&mut t), [vec![0x30, 1]]);
+        assert_eq!(t.take_notes().refused, 0);
+    }
+
+    /// A resume alone, an E-stop after a resume, a reject alone: each as itself.
+    #[test]
+    fn the_overflow_hands_over_exactly_what_came() {
+        for (writes, want) in [
+            (&[&[0xFF, 1][..]][..], &[&[0xFF, 1][..]][..]),
+            (&[&[0xFF, 1], &[0xFF, 0]], &[&[0xFF, 0]]),
+            (&[&[0xFF, 0], &[0xFF, 0]], &[&[0xFF, 0]]),
+            (&[&[0x42]], &[&[0x42]]),
+            (&[&[0xFF]], &[&[0xFF]]),
+            (&[&[0xF0], &[0xE0]], &[&[0xE0]]),
+            (&[&[0x00]], &[]),
+        ] {
+            let mut t = full();
+            for w in writes {
+                write(&mut t, w);
+            }
+            let got = take_all(&mut t);
+            assert_eq!(got[QUEUE..], *want, "{writes:02x?}");
+            assert_eq!(t.take_notes().refused, 0);
+        }
     }
 
     /// A START + W on a read that served nothing (a board's speculative read) is a `start`
@@ -1302,10 +1615,11 @@ mod tests {
             t.stop();
             expect.push_back(vec![0x20, next]);
             next = next.wrapping_add(7);
-            // a long write (counted, its first five bytes kept) and a probe in between
+            // a long write (counted, its first `KEPT` bytes kept) and a probe in between
             if round % 5 == 0 {
-                write(&mut t, &[0x30, 1, 2, 3, 4, 5, 6]);
-                expect.push_back(vec![0x30, 1, 2, 3, 4]);
+                let long = [0x30, 1, 2, 3, 4, 5, 6];
+                write(&mut t, &long);
+                expect.push_back(long[..RawFrame::KEPT].to_vec());
                 write(&mut t, &[]);
             }
             while expect.len() > 2 {
@@ -1320,25 +1634,7 @@ mod tests {
             assert_eq!(t.take_frame().map(|f| f.kept().to_vec()), Some(e));
         }
         assert_eq!(t.take_frame(), None);
-        assert_eq!(t.take_notes().dropped, 0);
-    }
-
-    #[test]
-    fn a_full_queue_drops_the_new_frame_and_keeps_the_old() {
-        let mut t = Target::new(0x08, snapshot());
-        for i in 0..QUEUE as u8 {
-            write(&mut t, &[0x20, i]);
-        }
-        // the dropped write still selects (its query) but is not queued
-        write(&mut t, &[0xE1]);
-        assert_eq!(t.selected(), Query::Position);
-        write(&mut t, &[0xFF, 0]);
-        assert!(!t.take_estop(), "a dropped E-stop frame is not flagged");
-        assert_eq!(t.take_notes().dropped, 2);
-        for i in 0..QUEUE as u8 {
-            assert_eq!(t.take_frame().unwrap().kept(), &[0x20, i]);
-        }
-        assert_eq!(t.take_frame(), None);
+        assert_eq!(t.take_notes().refused, 0);
     }
 
     /// Every byte of every query's read (response, PEC, one 0), but those that reads
@@ -1677,12 +1973,14 @@ mod tests {
         assert!(!t.take_estop(), "not before the write closes");
         t.start(Direction::Read);
         assert!(t.take_estop());
-        // a dropped frame is not flagged
+        // with the queue full, flagged all the same
         let mut t = Target::new(0x08, snapshot());
         for _ in 0..QUEUE {
             write(&mut t, &[0x30, 1]);
         }
         write(&mut t, &[0xFF, 0x00]);
+        assert!(t.take_estop());
+        write(&mut t, &[0xFF, 0x01]);
         assert!(!t.take_estop());
     }
 

@@ -905,7 +905,7 @@ fn run_ext_queries(d: &mut Driver) {
             c.fire_ignored,
             c.bus_timeouts,
             c.link_losses,
-            c.dropped
+            c.refused
         ),
         (5, 6, 7, 8, 9)
     );

@@ -562,7 +562,7 @@ proptest! {
             fire_ignored: words[6],
             bus_timeouts: words[7],
             link_losses: words[8],
-            dropped: words[9],
+            refused: words[9],
             reset_cause: tail[0],
             watchdog_resets: tail[1],
         };
@@ -701,7 +701,7 @@ proptest! {
     fn raw_frame_decodes_like_wire(bytes in proptest::collection::vec(any::<u8>(), 0..40), addr in any::<u8>()) {
         let f = RawFrame::new(&bytes);
         prop_assert_eq!(f.len(), bytes.len());
-        prop_assert_eq!(f.kept(), &bytes[..bytes.len().min(wire::MAX_FRAME + 1)]);
+        prop_assert_eq!(f.kept(), &bytes[..bytes.len().min(RawFrame::KEPT)]);
         prop_assert_eq!(f.decode(addr), wire::decode(addr, &bytes));
     }
 

@@ -682,7 +682,7 @@ impl Version {
 
 /// 0xF3 Get Counters (**ext**), 27 bytes: the code, uptime ms u32, then u16 counters (frames,
 /// rejected: unknown code, wrong length, out of range, PEC mismatch; ignored in E-stop, fire
-/// ignored, I2C timeouts, link losses, dropped frames), reset cause, watchdog resets.
+/// ignored, I2C timeouts, link losses, writes refused), reset cause, watchdog resets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct CountersReport {
@@ -700,8 +700,8 @@ pub struct CountersReport {
     pub bus_timeouts: u16,
     /// Link-loss failsafe activations.
     pub link_losses: u16,
-    /// Frames dropped (target queue full).
-    pub dropped: u16,
+    /// Writes refused on the bus (a data byte NACKed: the target's queue was full).
+    pub refused: u16,
     /// Reset cause: 0 power-on, 1 external, 2 brown-out, 3 watchdog, 4 software.
     pub reset_cause: u8,
     /// Watchdog resets seen (this boot's cause; counts are not kept across resets).
@@ -727,7 +727,7 @@ impl CountersReport {
             self.fire_ignored,
             self.bus_timeouts,
             self.link_losses,
-            self.dropped,
+            self.refused,
         ];
         for (i, w) in words.iter().enumerate() {
             b[5 + 2 * i..7 + 2 * i].copy_from_slice(&w.to_le_bytes());
@@ -748,7 +748,7 @@ impl CountersReport {
             fire_ignored: w(6),
             bus_timeouts: w(7),
             link_losses: w(8),
-            dropped: w(9),
+            refused: w(9),
             reset_cause: b[25],
             watchdog_resets: b[26],
         }
