@@ -28,11 +28,13 @@ unset CARGO_TARGET_DIR RUSTUP_TOOLCHAIN
 (cd "$fw" && cargo build --release)
 (cd "$fw" && cargo build --release --features stall-test --target-dir target/stall)
 (cd "$fw" && cargo build --release --features ext --target-dir target/ext)
+(cd "$fw" && cargo build --release --features ext,stall-test --target-dir target/stall-ext)
 (cd "$harness" && cargo +stable build --release --bins --tests)
 
 export HULL_ELF=$fw/target/avr-none/release/hull.elf
 export HULL_STALL_ELF=$fw/target/stall/avr-none/release/hull.elf
 export HULL_EXT_ELF=$fw/target/ext/avr-none/release/hull.elf
+export HULL_STALL_EXT_ELF=$fw/target/stall-ext/avr-none/release/hull.elf
 for elf in "$HULL_ELF" "$HULL_EXT_ELF"; do
   echo "$elf:"
   avr-size -A "$elf" | grep -E '^\.(text|data|bss)' || true

@@ -45,7 +45,7 @@
 //!
 //! # Budget
 //!
-//! Always ACKs (TWEA = 1); no general call. Registers the front end uses before it releases
+//! ACKs (TWEA = 1) but for a data byte the handler refuses with [`nack_next`]; no general call. Registers the front end uses before it releases
 //! SCL: r24, r25, SREG (kept in GPIOR0–GPIOR2, not on the stack).
 
 use core::ptr::{read_volatile, write_volatile};
@@ -87,8 +87,11 @@ pub enum Event {
     /// open and has served nothing. The handler must clear [`read_ready`], and should call no
     /// function (this status has a body of its own, whose save list stays short).
     StartWriteReady,
-    /// A data byte was received and acknowledged (0x80/0x88/0x90/0x98).
+    /// A data byte was received and acknowledged (0x80).
     Received(u8),
+    /// A data byte was received and not acknowledged (0x88): the handler had called
+    /// [`nack_next`]. The TWI no longer listens to this write; it recognises its address again.
+    Nacked(u8),
     /// STOP or repeated START (0xA0). `repeated`: SDA was low (see the module docs).
     Stop {
         /// SDA was low when the event was seen: most likely a repeated START.
@@ -166,7 +169,7 @@ pub fn tx() -> u8 {
 }
 
 /// The event of a status that reaches the front end's general body: every status but
-/// 0x80–0x98, 0xA0, 0xB8, 0xC0 and 0xC8, which go to bodies of their own (so the handler's
+/// 0x80, 0x90, 0x98, 0xA0, 0xB8, 0xC0 and 0xC8, which go to bodies of their own (so the handler's
 /// `Received`, `Sent`, `Stop` and `ReadDone` arms are not compiled into the general body a
 /// second time: those statuses read as [`Event::Other`] here).
 #[doc(hidden)]
@@ -176,7 +179,8 @@ pub fn event_general(status: u8) -> Event {
         0x60 | 0x68 | 0x70 | 0x78 => Event::StartWrite,
         0xA8 | 0xB0 => Event::StartRead,
         0x00 => Event::BusError,
-        0x80 | 0x88 | 0x90 | 0x98 | 0xA0 | 0xB8 | 0xC0 | 0xC8 => Event::Other(0),
+        0x88 => Event::Nacked(rx()),
+        0x80 | 0x90 | 0x98 | 0xA0 | 0xB8 | 0xC0 | 0xC8 => Event::Other(0),
         other => Event::Other(other),
     }
 }
@@ -189,6 +193,18 @@ pub fn event_stop(pins: u8) -> Event {
     Event::Stop {
         repeated: pins & SDA_MASK == 0,
     }
+}
+
+/// Refuses the next data byte of the write under way: clears TWEA, so the TWI NACKs that byte
+/// (ATmega328P datasheet, slave receiver mode: "If the TWEA bit is reset during a transfer,
+/// the TWI will return a Not Acknowledge after the next received data byte"). Call it from
+/// the handler of [`Event::Received`], which runs after SCL was released and long before the
+/// next byte's acknowledge bit (8 SCL periods, 320 cycles at 400 kHz). The front end sets TWEA
+/// again at the next event ([`Event::Nacked`], or the STOP if the master ends the write first).
+#[inline(always)]
+pub fn nack_next() {
+    // SAFETY: TWI register write; TWINT written 0 clears nothing and starts nothing.
+    unsafe { write_volatile(TWCR, TWEN | TWIE) }
 }
 
 /// The TWI status register now (masked), for diagnostics.
@@ -273,7 +289,9 @@ macro_rules! twi_slave_interrupt {
                 "10:",
                 "cpi r25, 0x80",
                 "brcs 5f",        // 0x60 (own address + W) with the read ready, or general
-                "cpi r25, 0xA0",  // 0x80, 0x88, 0x90, 0x98: a byte received
+                "cpi r25, 0x88",  // a byte NACKed: the general body (rare)
+                "breq 91f",
+                "cpi r25, 0xA0",  // 0x80, 0x90, 0x98: a byte received
                 "brcs 20f",
                 "breq 41f",       // STOP / repeated START
                 "cpi r25, 0xB8",

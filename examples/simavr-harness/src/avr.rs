@@ -11,7 +11,8 @@
 //!
 //! What the master sees is taken from the firmware's TWCR writes (hooked with
 //! `avr_register_io_write`): a write with TWINT=1 releases SCL; its TWEA bit is the ACK the
-//! slave gives to the next byte / address; TWDR at that instant is the byte it transmits.
+//! slave gives to the next byte / address, unless a later write (TWINT 0) changes TWEA before
+//! that byte ends; TWDR at that instant is the byte it transmits.
 
 use simavr_ffi as ffi;
 use std::collections::VecDeque;
@@ -186,6 +187,10 @@ struct Inner {
     /// TCCR1B writes (the firmware's clock start): absolute cycle of the last one.
     timer1_start: Option<u64>,
     status_events: u64,
+    /// The data byte on its way is NACKed by the slave (TWEA was 0): simavr's model reports
+    /// every received data byte as 0x80 (ACK returned), so the status it sets is turned into
+    /// 0x88 (NOT ACK returned), as the TWI reports it.
+    nack_data: bool,
     pending_set: Option<(u8, u64, u32)>,
     pending_enter: Option<u64>,
     stretches: Vec<Stretch>,
@@ -249,7 +254,12 @@ unsafe extern "C" fn no_sleep(_avr: *mut ffi::avr_t, _how_long: ffi::avr_cycle_c
 unsafe extern "C" fn on_twi_status(_irq: *mut ffi::avr_irq_t, value: u32, param: *mut c_void) {
     let (inner, avr) = &*(param as *const (*mut Inner, *mut ffi::avr_t));
     let inner = &mut **inner;
-    let st = value as u8;
+    let mut st = value as u8;
+    if st == 0x80 && std::mem::take(&mut inner.nack_data) {
+        st = 0x88;
+        let twsr = (**avr).data.add(reg::TWSR as usize);
+        *twsr = (*twsr & 0x07) | st;
+    }
     // 0xF8 is "no state" and never comes with TWINT
     if st != 0xF8 {
         inner.status_events += 1;
@@ -887,6 +897,16 @@ impl Avr {
         let mut ack = w.value & TWEA != 0;
         for (i, &b) in data.iter().enumerate() {
             self.wait_byte_time(rel)?;
+            // A TWCR write after the release (TWINT written 0) that changed TWEA during the
+            // byte: the slave ACKs with the TWEA in force when the byte ends.
+            while let Some(w) = self.inner().twcr_writes.front().copied() {
+                if w.value & TWINT != 0 {
+                    break;
+                }
+                ack = w.value & TWEA != 0;
+                self.inner().twcr_writes.pop_front();
+            }
+            self.inner().nack_data = !ack;
             self.send(ffi::TWI_COND_WRITE, addr, b);
             let w = self.wait_release()?;
             rel = w.cycle;

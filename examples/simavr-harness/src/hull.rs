@@ -33,6 +33,15 @@ pub fn stall_elf() -> PathBuf {
     elf_path("HULL_STALL_ELF", "target/stall/avr-none/release/hull.elf")
 }
 
+/// The `stall-test` firmware with the extensions: `$HULL_STALL_EXT_ELF`, else
+/// `target/stall-ext` of the firmware crate.
+pub fn stall_ext_elf() -> PathBuf {
+    elf_path(
+        "HULL_STALL_EXT_ELF",
+        "target/stall-ext/avr-none/release/hull.elf",
+    )
+}
+
 /// The firmware built with the `ext` feature (the protocol extensions): `$HULL_EXT_ELF`, else
 /// `target/ext` of the firmware crate.
 pub fn ext_elf() -> PathBuf {

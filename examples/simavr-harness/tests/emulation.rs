@@ -270,6 +270,16 @@ fn voltage_fault_from_the_adc() {
         h.boot().unwrap();
         h.settle(2).unwrap();
         run_ms(&mut h, 5);
+        // One low sample: no fault yet (PROTOCOL.md §3), the relay open (below the cut-off).
+        let b = wr(&mut h, &[0xE0], 5);
+        assert_eq!(b, [0x1E, 0x02, 0, 0, 1], "{scl}: 542 cV, relay open, low");
+        assert_eq!(
+            wr(&mut h, &[0xF0], 1)[0] & STATUS_ESTOP,
+            0,
+            "{scl}: no fault yet"
+        );
+        // The second, at 2000 ms: the fault.
+        run_ms(&mut h, 2000);
         let b = wr(&mut h, &[0xE0], 5);
         assert_eq!(b, [0x1E, 0x02, 0, 0, 2], "{scl}: 542 cV, relay open, fault");
         let st = wr(&mut h, &[0xF0], 1)[0];

@@ -3,12 +3,12 @@
 //! every path, including those no emulation test reaches (`simavr_harness::saves`). The
 //! emulation tests check the same at run time (a `Hull` dropped with a clobber panics).
 
-use simavr_harness::hull::{default_elf, ext_elf, stall_elf};
+use simavr_harness::hull::{default_elf, ext_elf, stall_elf, stall_ext_elf};
 use simavr_harness::saves::check;
 
 #[test]
 fn every_twi_body_is_covered_by_its_save_list() {
-    for elf in [default_elf(), stall_elf(), ext_elf()] {
+    for elf in [default_elf(), stall_elf(), ext_elf(), stall_ext_elf()] {
         let bodies =
             check(&elf, "__vector_24").unwrap_or_else(|e| panic!("{}: {e}", elf.display()));
         // the six bodies of `twi_slave_interrupt!`

@@ -104,7 +104,14 @@ fn on_twi(ev: Event) {
             twi::set_read_ready(false);
             let _ = t.start_write_unserved();
         }
-        Event::Received(b) => t.write(b),
+        Event::Received(b) => {
+            t.write(b);
+            // The queue full: the next byte refused on the bus (an E-stop never is), so the
+            // master's write fails and it can retry. Nothing acknowledged is lost.
+            if !t.acks_next() {
+                twi::nack_next();
+            }
+        }
         Event::StartRead => {
             // Own address + R with no read ready: does not happen (every transaction ends in
             // an interrupt that opens the next read; 0xB0 needs a master role this slave never
@@ -137,11 +144,13 @@ fn on_twi(ev: Event) {
                 twi::set_read_ready(false);
             }
         }
-        Event::Stop { repeated: false } | Event::BusError => {
-            if ev == Event::BusError {
-                t.abandon();
-            } else {
-                t.stop();
+        Event::Stop { repeated: false } | Event::BusError | Event::Nacked(_) => {
+            match ev {
+                // The refused byte: the target counts the refusal and forgets the write. The
+                // TWI sees no STOP after it, so the next read is opened here, as after a STOP.
+                Event::Nacked(_) => t.refused(),
+                Event::BusError => t.abandon(),
+                _ => t.stop(),
             }
             bus.speculate();
         }
@@ -157,10 +166,10 @@ hull_atmega328p::twi_slave_interrupt!(
     on_twi,
     saves {
         start_write: [r1],
-        received: [r18, r26, r27],
+        received: [r1, r18, r26, r27],
         sent: [r1, r26, r27],
         read_done: [r1, r26, r27, r30, r31],
-        stop: [r1, r18, r19, r20, r26, r27, r30, r31],
+        stop: [r0, r1, r18, r19, r20, r21, r22, r26, r27, r30, r31],
     }
 );
 #[cfg(feature = "ext")]
@@ -168,10 +177,10 @@ hull_atmega328p::twi_slave_interrupt!(
     on_twi,
     saves {
         start_write: [r1],
-        received: [r18, r26, r27],
+        received: [r1, r18, r19, r20, r26, r27],
         sent: [r1, r18, r19, r20, r26, r27],
         read_done: [r1, r18, r26, r27, r30, r31],
-        stop: [r1, r18, r19, r20, r21, r26, r27, r30, r31],
+        stop: [r0, r1, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31],
     }
 );
 
@@ -282,6 +291,13 @@ fn main() -> ! {
             #[cfg(feature = "stall-test")]
             if frame.kept() == STALL_FRAME {
                 loop {}
+            }
+            #[cfg(feature = "stall-test")]
+            if let [0xFE, ms @ 1..=100] = *frame.kept() {
+                // Busy for `ms` ms, interrupts on: the TWI goes on filling the queue.
+                let until = now.millis().wrapping_add(ms as u32);
+                while (clock.now().millis().wrapping_sub(until) as i32) < 0 {}
+                continue;
             }
             ctl.handle(now, &frame, &mut board);
             dirty = true;
