@@ -1173,7 +1173,7 @@ mod tests {
         h.write(t(100), &[0x40, 2]);
         for ms in 100..100 + 4 * half {
             h.tick(t(ms));
-            let on = (ms - 100) / half % 2 == 0;
+            let on = ((ms - 100) / half).is_multiple_of(2);
             assert_eq!(h.hw().out[front], on, "front at +{ms}");
             let levels = h.controller().outputs();
             assert_eq!(levels.output(Output::FrontLight), on, "reported at +{ms}");

@@ -343,7 +343,7 @@ fn a_query_is_one_combined_transaction() {
             BusEvent::Write(0xE0),
             BusEvent::Start(Direction::Read), // repeated START, no STOP before it
         ];
-        expected.extend(std::iter::repeat(BusEvent::Read).take(5 + pec as usize));
+        expected.extend(std::iter::repeat_n(BusEvent::Read, 5 + pec as usize));
         expected.push(BusEvent::Stop);
         assert_eq!(bus.take_events(), expected);
     }
@@ -637,7 +637,7 @@ fn an_extension_query_is_a_write_then_a_separate_plain_read() {
             )));
         }
         expected.extend([BusEvent::Stop, BusEvent::Start(Direction::Read)]);
-        expected.extend(std::iter::repeat(BusEvent::Read).take(7 + pec as usize));
+        expected.extend(std::iter::repeat_n(BusEvent::Read, 7 + pec as usize));
         expected.push(BusEvent::Stop);
         assert_eq!(bus.take_events(), expected, "pec {pec}");
         assert_eq!(bus.rejected(), [0; 4]);

@@ -598,7 +598,7 @@ fn blink_500_on_500_off_across_the_wrap() {
     assert!(rig.level(Output::FrontLight), "BLINK starts on");
     for dt in 1..=3000u32 {
         rig.run_ms(1);
-        let on = (dt / BLINK_MS) % 2 == 0;
+        let on = (dt / BLINK_MS).is_multiple_of(2);
         assert_eq!(rig.level(Output::FrontLight), on, "front at +{dt} ms");
         if dt == 700 {
             // A second light joins the running phase (off until +1000).
@@ -622,7 +622,7 @@ fn blink_500_on_500_off_across_the_wrap() {
         rig.run_ms(1);
         assert_eq!(
             rig.level(Output::RearLight),
-            (dt / BLINK_MS) % 2 == 0,
+            (dt / BLINK_MS).is_multiple_of(2),
             "rear alone at +{dt} ms"
         );
     }
