@@ -339,7 +339,7 @@ fn on_off(b: bool) -> &'static str {
     }
 }
 
-fn describe<E: std::fmt::Debug>(e: Error<E>) -> String {
+fn describe<E: embedded_hal::i2c::Error>(e: Error<E>) -> String {
     match e {
         Error::Unsupported(missing) => format!(
             "the controller lacks {} (0xF2 capabilities): not sent",
@@ -554,7 +554,7 @@ where
             let n = if watch { count } else { Some(1) };
             let mut i = 0u32;
             let mut last_uptime = None;
-            while n.map_or(true, |n| i < n) {
+            while n.is_none_or(|n| i < n) {
                 if i > 0 {
                     delay.delay_ms(interval_ms);
                     hull.wait_for_spacing(delay);

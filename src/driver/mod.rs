@@ -101,6 +101,18 @@
 //! [`CountersReport::link_losses`](crate::wire::response::CountersReport::link_losses) counts
 //! every activation either way.
 //!
+//! # Refused writes
+//!
+//! A controller that cannot take a write now (its queue of received frames is full) refuses
+//! it on the bus: it does not acknowledge a data byte. The write did not act and is not
+//! latched as an error (0xF3 counts it), so it can simply be sent again. The driver reports
+//! it as [`Error::I2c`](crate::driver::Error::I2c) with the bus's
+//! `ErrorKind::NoAcknowledge(NoAcknowledgeSource::Data)`, for which
+//! [`Error::is_refused`](crate::driver::Error::is_refused) is true; the driver does not
+//! retry by itself. A controller never refuses `FF 00` once acknowledged, and a master that
+//! sends eight writes back to back at 400 kHz sees no refusal. Whether a refusal is told
+//! apart from other NACKs depends on the HAL (see `is_refused`).
+//!
 //! # Command spacing
 //!
 //! The spec (§8) says not to send commands faster than every 20 ms.

@@ -2,6 +2,8 @@
 
 use core::fmt;
 
+use embedded_hal::i2c::{self, ErrorKind, NoAcknowledgeSource};
+
 use crate::wire::response::Capabilities;
 
 /// An error of a [`HullController`](super::HullController) call.
@@ -12,8 +14,11 @@ use crate::wire::response::Capabilities;
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum Error<E> {
-    /// The I2C bus failed (NACK, arbitration loss, …). For a write, some bytes may have
-    /// reached the controller; for a query, nothing returned is used.
+    /// The I2C bus failed (NACK, arbitration loss, …). For a query, nothing returned is
+    /// used. For a write: when the controller did not acknowledge a data byte it refused the
+    /// write ([`Error::is_refused`]), which did not act and can be sent again; otherwise
+    /// whether the write reached the controller depends on where the bus failed.
+    /// [`Error::bus_error`] gives the HAL's own error.
     I2c(E),
     /// A response's PEC byte did not match (PROTOCOL.md §5): the response is discarded.
     Pec {
@@ -50,10 +55,82 @@ pub enum Error<E> {
     UnexpectedResponse,
 }
 
-impl<E: fmt::Debug> fmt::Display for Error<E> {
+impl<E> Error<E> {
+    /// The bus's own error, for [`Error::I2c`]: what the HAL reported, with everything it
+    /// knows (an errno on Linux, for example). `None` for the other variants, which the
+    /// driver found itself.
+    ///
+    /// [`core::error::Error::source`] cannot return it (the bus error type of many HALs,
+    /// [`ErrorKind`] included, does not implement `core::error::Error`), so it is reached
+    /// here.
+    pub fn bus_error(&self) -> Option<&E> {
+        match self {
+            Error::I2c(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl<E: i2c::Error> Error<E> {
+    /// True when the controller refused a write: it did not acknowledge a data byte
+    /// ([`ErrorKind::NoAcknowledge`] with [`NoAcknowledgeSource::Data`]).
+    ///
+    /// A controller refuses a write it cannot take now (its queue of received frames is
+    /// full): the write is not obeyed, not latched as an error, and counted in 0xF3. Nothing
+    /// of it acted, so the caller can send it again (for a Cannon Fire too: a refused fire
+    /// did not fire). A controller never refuses `FF 00` (E-stop) once it acknowledged it, and
+    /// never refuses writes paced like eight back to back at 400 kHz or slower.
+    ///
+    /// Only as good as the HAL's error: a HAL that cannot tell which byte was not
+    /// acknowledged reports [`NoAcknowledgeSource::Unknown`] or [`ErrorKind::Other`], and
+    /// then this is false. On Linux, `linux-embedded-hal` maps `ENODEV` to a data NACK,
+    /// `ENXIO` to an address NACK, and other codes (such as `EREMOTEIO`) to
+    /// [`ErrorKind::Other`]; which one a NACK produces depends on the I2C adapter's kernel
+    /// driver.
+    pub fn is_refused(&self) -> bool {
+        matches!(
+            self,
+            Error::I2c(e) if e.kind() == ErrorKind::NoAcknowledge(NoAcknowledgeSource::Data)
+        )
+    }
+}
+
+/// What a bus error means for this device, by its [`ErrorKind`].
+fn describe_bus_error<E: i2c::Error>(e: &E, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+    match e.kind() {
+        ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address) => f.write_str(
+            "I2C: no acknowledge of the controller's address (0x08 unless configured \
+             otherwise): is the controller powered and wired?",
+        ),
+        ErrorKind::NoAcknowledge(NoAcknowledgeSource::Data) => f.write_str(
+            "I2C: the controller refused a data byte (its frame queue is full): the write \
+             did not act, send it again",
+        ),
+        ErrorKind::NoAcknowledge(_) => f.write_str(
+            "I2C: no acknowledge from the controller: is it powered and wired? (a refused \
+             write can be sent again)",
+        ),
+        ErrorKind::Bus => f.write_str(
+            "I2C bus error (a START or STOP out of place): check SDA, SCL, the pull-ups and \
+             the common ground",
+        ),
+        ErrorKind::ArbitrationLoss => f.write_str(
+            "I2C arbitration lost: another master is using the bus, or SDA or SCL is noisy",
+        ),
+        ErrorKind::Overrun => {
+            f.write_str("I2C overrun: the bus controller's receive buffer overflowed; try again")
+        }
+        _ => write!(
+            f,
+            "I2C bus error of no known kind ({e:?}): is the controller powered and wired?"
+        ),
+    }
+}
+
+impl<E: i2c::Error> fmt::Display for Error<E> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Error::I2c(e) => write!(f, "I2C bus error: {e:?}"),
+            Error::I2c(e) => describe_bus_error(e, f),
             Error::Pec { expected, received } => write!(
                 f,
                 "PEC mismatch on a response: expected {expected:#04x}, received {received:#04x}"
@@ -78,7 +155,8 @@ impl<E: fmt::Debug> fmt::Display for Error<E> {
     }
 }
 
-impl<E: fmt::Debug> core::error::Error for Error<E> {}
+/// The bus error is reached with [`Error::bus_error`], not `source` (see there).
+impl<E: i2c::Error> core::error::Error for Error<E> {}
 
 /// A millisecond clock for command spacing
 /// ([`HullController::with_spacing`](super::HullController::with_spacing)).
