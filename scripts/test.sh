@@ -37,6 +37,20 @@ if want core; then
     --target avr-none -Zbuild-std=core --target-dir target/avr-core
   say "benches compile"
   cargo bench --no-run
+  say "documentation: every link and file reference resolves"
+  bash scripts/check-links.sh
+  say "package: cargo package without warnings (it builds the packaged crate), publish dry run"
+  mkdir -p target/perf
+  cargo package 2>&1 | tee target/perf/package.log
+  if grep -q '^warning' target/perf/package.log; then
+    echo "cargo package warned (target/perf/package.log)" >&2
+    exit 1
+  fi
+  cargo publish --dry-run 2>&1 | tee target/perf/publish.log
+  if grep '^warning' target/perf/publish.log | grep -qv 'aborting upload due to dry run'; then
+    echo "cargo publish --dry-run warned (target/perf/publish.log)" >&2
+    exit 1
+  fi
 fi
 
 if want fuzz; then
@@ -51,11 +65,8 @@ fi
 if want boards; then
   say "RP2040 firmware (stable, thumbv6m-none-eabi): build and size"
   (cd examples/rp2040 && cargo fmt -- --check && cargo build --release)
-  size -A examples/rp2040/target/thumbv6m-none-eabi/release/hull \
-    | awk '/^\.(boot2|vector_table|text|rodata|data|bss|uninit) /{s[$1]=$2}
-           END{f=s[".boot2"]+s[".vector_table"]+s[".text"]+s[".rodata"]+s[".data"];
-               r=s[".data"]+s[".bss"]+s[".uninit"];
-               printf "RP2040 flash %d B, static RAM %d B (of which .uninit %d B RTT buffer)\n", f, r, s[".uninit"]}'
+  mkdir -p target/perf
+  bash scripts/perf-doc.sh rp2040-size | tee target/perf/rp2040.txt
   say "ATmega328P firmware and simavr harness: rustfmt, harness clippy"
   (cd examples/atmega328p && cargo +stable fmt -- --check)
   (cd examples/simavr-harness && cargo +stable fmt -- --check \
@@ -64,7 +75,10 @@ if want boards; then
   # The v1 build fails CI on any budget it exceeds (flash, RAM, the interrupt average, the
   # stretch, the E-stop latency, no core::fmt); the `ext` build on every budget but flash,
   # which it does not meet (issue 4).
-  AVR_BUDGET_GATE=${AVR_BUDGET_GATE:-1} bash scripts/avr-report.sh
+  # Its stdout (the report's tables) is kept for the check below.
+  AVR_BUDGET_GATE=${AVR_BUDGET_GATE:-1} bash scripts/avr-report.sh | tee target/perf/avr-report.txt
+  say "docs/performance.md and README.md hold the figures the reports just printed"
+  bash scripts/perf-doc.sh check target/perf/avr-report.txt target/perf/rp2040.txt
 fi
 
 say "all stages passed: ${stages[*]}"
