@@ -49,7 +49,7 @@
 //! `telemetry` reads the extension telemetry set (0xE5, every field selected) when the
 //! controller has it, else Get All Sensors (0xEF). Finding out means writing 0xF2, a code the
 //! published reference firmware does not know and answers by stopping its periodic work for
-//! good (PROTOCOL.md §9): with that firmware, use `telemetry --v1` (0xEF only, no probe) and
+//! good (docs/protocol.md §9): with that firmware, use `telemetry --v1` (0xEF only, no probe) and
 //! leave the extension commands alone.
 //!
 //! `help` lists everything. The user needs access to `/dev/i2c-1` (group `i2c`). The exit
@@ -72,7 +72,7 @@ usage: pi_cli [--bus PATH] [--addr ADDR] [--pec] COMMAND
 options:
   --bus PATH     I2C bus device (default /dev/i2c-1)
   --addr ADDR    controller address, decimal or 0x.. (default 0x08)
-  --pec          SMBus PEC on every write and read (PROTOCOL.md §5; an extension:
+  --pec          SMBus PEC on every write and read (docs/protocol.md §5; an extension:
                  a controller built without `ext` rejects PEC frames)
 
 commands:

@@ -12,12 +12,12 @@
 //!
 //! (`-` reads the script from stdin.) No wiring: everything is simulated.
 //!
-//! Shipped scripts, each commented with the answers PROTOCOL.md implies and paired with a
+//! Shipped scripts, each commented with the answers docs/protocol.md implies and paired with a
 //! hand-written `.expected` file that `tests/virtual_hull.rs` compares against:
 //! `spec_python.hull` (spec §7.1), `spec_arduino.hull` (spec §7.2, ramp and mix),
 //! `estop.hull`, `voltage_fault.hull`, `blink.hull`, `errors.hull` (rejected frames, the
 //! ERROR bit, PEC) and `clock_wrap.hull` (every deadline across the `u32` wrap); one per
-//! extension (README, "Extensions"): `ext_pec.hull` (PEC on writes and reads, PEC mandatory),
+//! extension (docs/protocol.md §6): `ext_pec.hull` (PEC on writes and reads, PEC mandatory),
 //! `ext_params16.hull` (0x22, 0x23, 0x12, 0x13), `ext_gps.hull` (0xE4), `ext_telemetry.hull`
 //! (0x50, 0xE5), `ext_diagnostics.hull` (0xF1, 0xF2, 0xF3), `ext_link_loss.hull` (0x61) and
 //! `ext_arming.hull` (0x62, 0x33).
@@ -38,7 +38,7 @@
 //! | `set gps LAT LON ALT FIX SATS` | the GPS reports these in 0xE3's units: i16 0.01°, i16 0.01°, i16 m, fix 0–2, satellites |
 //! | `set clock_ms N` | set the simulated clock, e.g. just before the `u32` wrap |
 //! | `outputs` | prints `outputs left=S right=S rotate=S elevate=S laser=B ir=B cannon=B front=B rear=B relay=B` |
-//! | `pec on` / `pec off` | the master's SMBus PEC (PROTOCOL.md §5) from then on, off at the start: each `w` / `wr` write part gets its PEC byte appended, CRC(address+W, its bytes); each `r N` / `wr … N` reads N + 1 bytes, prints `< …` with the N, then `# pec ok` or `# pec BAD (expected xx, got yy)` |
+//! | `pec on` / `pec off` | the master's SMBus PEC (docs/protocol.md §5) from then on, off at the start: each `w` / `wr` write part gets its PEC byte appended, CRC(address+W, its bytes); each `r N` / `wr … N` reads N + 1 bytes, prints `< …` with the N, then `# pec ok` or `# pec BAD (expected xx, got yy)` |
 //! | `## text` | prints the line as it is (labels in expected-output files) |
 //!
 //! In `outputs`, S is the signed PWM duty (−255…255) the board was last driven at and B the

@@ -6,33 +6,33 @@ use core::fmt;
 use core::marker::PhantomData;
 
 /// The hull controller's configuration. [`Config::DEFAULT`] holds the values of spec §8 and
-/// PROTOCOL.md §2–3, each with its source.
+/// docs/protocol.md §2–3, each with its source.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Config {
-    /// 7-bit bus address (spec §1: 0x08). Used for the PEC (PROTOCOL.md §5).
+    /// 7-bit bus address (spec §1: 0x08). Used for the PEC (docs/protocol.md §5).
     pub address: u8,
     /// Motor update interval in ms (spec §8: 20).
     pub motor_interval_ms: u16,
-    /// Largest change of a motor's speed per tick, in % (PROTOCOL.md §2: 5).
+    /// Largest change of a motor's speed per tick, in % (docs/protocol.md §2: 5).
     pub ramp_step: u8,
-    /// Speeds below this magnitude drive the tracks at 0, in % (PROTOCOL.md §2: 20).
+    /// Speeds below this magnitude drive the tracks at 0, in % (docs/protocol.md §2: 20).
     pub track_threshold: u8,
-    /// Speeds below this magnitude drive a turret motor at 0, in % (PROTOCOL.md §2: 25).
+    /// Speeds below this magnitude drive a turret motor at 0, in % (docs/protocol.md §2: 25).
     pub turret_threshold: u8,
-    /// Nominal battery voltage for compensation, in cV (PROTOCOL.md §2: 12.0 V).
+    /// Nominal battery voltage for compensation, in cV (docs/protocol.md §2: 12.0 V).
     pub nominal_cv: u16,
     /// Battery check interval in ms (spec §8: 2000), at most
     /// [`Config::MAX_BATTERY_INTERVAL_MS`].
     pub battery_interval_ms: u16,
     /// Samples in the battery moving average, 1…=[`Config::MAX_BATTERY_WINDOW`]
-    /// (PROTOCOL.md §8: 5).
+    /// (docs/protocol.md §8: 5).
     pub battery_window: u8,
     /// ADC to centivolts (spec §6.2: Vref 5 V, R1 100 kΩ, R2 22 kΩ).
     pub adc_scale: AdcScale,
-    /// Voltage fault below this, in cV (PROTOCOL.md §3: 6.0 V).
+    /// Voltage fault below this, in cV (docs/protocol.md §3: 6.0 V).
     pub cutoff_cv: u16,
-    /// The fault clears above cut-off + this, in cV (PROTOCOL.md §3: 0.3 V).
+    /// The fault clears above cut-off + this, in cV (docs/protocol.md §3: 0.3 V).
     pub hysteresis_cv: u16,
     /// Battery status "low" below this, in cV (this crate: cut-off + 10 %, 6.6 V).
     pub low_warning_cv: u16,
@@ -42,7 +42,7 @@ pub struct Config {
     pub cannon_cooldown_ms: u16,
     /// Half period of BLINK, in ms (spec §8: 500 on, 500 off).
     pub blink_interval_ms: u16,
-    /// An open transaction older than this is abandoned, in ms (PROTOCOL.md §3: SMBus 35).
+    /// An open transaction older than this is abandoned, in ms (docs/protocol.md §3: SMBus 35).
     pub i2c_timeout_ms: u16,
     /// The hardware watchdog's timeout, in ms (spec §8: 1 s). The supervisor withholds the
     /// feed once the motor tick is late by half of it.
@@ -55,7 +55,7 @@ impl Config {
 
     /// The longest battery check interval: two samples (the fewest that trip the voltage
     /// fault) within [`crate::machines::BATTERY_TRIP_MS`], so that a sustained low battery
-    /// trips within the protocol's 10 s (PROTOCOL.md §3).
+    /// trips within the protocol's 10 s (docs/protocol.md §3).
     pub const MAX_BATTERY_INTERVAL_MS: u16 = 4_500;
 
     /// The spec's values.

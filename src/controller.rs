@@ -153,7 +153,7 @@ struct Sources {
     gps: Gps,
 }
 
-/// The state of the extensions (PROTOCOL.md §5–7), `ext` feature only.
+/// The state of the extensions (docs/protocol.md §5–7), `ext` feature only.
 #[cfg(feature = "ext")]
 #[derive(Debug, Clone)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -172,7 +172,7 @@ struct Extensions {
 
 impl Controller {
     /// A controller with every output off, coming up after a reset of `reset_cause`
-    /// (a watchdog reset is reported as error 7, PROTOCOL.md §3–4).
+    /// (a watchdog reset is reported as error 7, docs/protocol.md §3–4).
     ///
     /// A `const fn`: a board can build its controller at compile time (a `static`, whose
     /// initial bytes the startup code copies; no constructor code) with
@@ -531,7 +531,7 @@ impl<C: ConfigSource> Controller<C> {
         }
     }
 
-    /// Sets the E-stop latch and stops everything at once (PROTOCOL.md §3).
+    /// Sets the E-stop latch and stops everything at once (docs/protocol.md §3).
     // Not inlined, here and below where marked: one called copy is smaller on AVR.
     #[inline(never)]
     fn emergency_stop(&mut self, now: Instant) {
@@ -550,7 +550,7 @@ impl<C: ConfigSource> Controller<C> {
         }
     }
 
-    /// The link-loss failsafe (PROTOCOL.md §7): motion targets to 0 (ramped), laser and IR
+    /// The link-loss failsafe (docs/protocol.md §7): motion targets to 0 (ramped), laser and IR
     /// off, any pulse cut, weapons disarmed. Not an E-stop latch.
     #[cfg(feature = "ext")]
     fn link_lost(&mut self, now: Instant) {
@@ -579,7 +579,7 @@ impl<C: ConfigSource> Controller<C> {
     }
 
     /// Takes note of what reads did: a status read clears the latched error unless an error
-    /// latched after the snapshot that was read was rendered (PROTOCOL.md §4).
+    /// latched after the snapshot that was read was rendered (docs/protocol.md §4).
     pub fn notes(&mut self, notes: ReadNotes) {
         if notes.status_read == Some(self.error_epoch) {
             self.error_latched = false;
@@ -587,7 +587,7 @@ impl<C: ConfigSource> Controller<C> {
         self.count(|c| c.refused = c.refused.saturating_add(notes.refused as u16));
     }
 
-    /// Watches the target's open transaction (PROTOCOL.md §3). True when it timed out: the
+    /// Watches the target's open transaction (docs/protocol.md §3). True when it timed out: the
     /// caller abandons it ([`Target::abandon`]) and re-initialises the I2C peripheral.
     #[inline(never)]
     pub fn watch_bus(&mut self, now: Instant, open_transaction: Option<u8>) -> bool {
@@ -700,7 +700,7 @@ impl<C: ConfigSource> Controller<C> {
     }
 
     /// The battery relay: closed while the filtered reading is above the cut-off and the
-    /// E-stop latch is clear (PROTOCOL.md §3).
+    /// E-stop latch is clear (docs/protocol.md §3).
     pub fn relay(&self) -> bool {
         !self.estop && self.battery.above_cutoff(self.config())
     }
@@ -736,7 +736,7 @@ impl<C: ConfigSource> Controller<C> {
         )
     }
 
-    /// The status byte (spec §5, PROTOCOL.md §4).
+    /// The status byte (spec §5, docs/protocol.md §4).
     pub fn status(&self) -> Status {
         self.latched(self.status_active())
     }

@@ -24,7 +24,7 @@
 //!   behind the `async` feature.
 //!
 //! The specification is the *Hull Controller API Reference*; where it is silent, the
-//! project's `PROTOCOL.md` decides. Both are summarised in the README's protocol table.
+//! project's `docs/protocol.md` decides. It sets out the whole protocol.
 //!
 //! ## Example
 //!
@@ -39,7 +39,7 @@
 //!
 //! ## Features
 //!
-//! - `ext` (default): the controller side of the protocol extensions (PROTOCOL.md §5–7).
+//! - `ext` (default): the controller side of the protocol extensions (docs/protocol.md §5–7).
 //!   Without it the [`Controller`] and [`target::Target`] implement protocol v1 only: the
 //!   extension codes are unknown commands; the wire types and the driver stay complete.
 //! - `async`: the driver's async twin over `embedded-hal-async`.

@@ -1,4 +1,4 @@
-//! Scaling maps, all in integer arithmetic (PROTOCOL.md §2, §8).
+//! Scaling maps, all in integer arithmetic (docs/protocol.md §2, §8).
 //!
 //! Designed for the ATmega328P: no `u32` division from the compiler's runtime library (about
 //! 1.1 KB of flash there) and no `u64` multiplication or division: every run-time division
@@ -133,7 +133,7 @@ pub const fn div_round(n: u32, d: u16) -> u32 {
 }
 
 /// The arcade mix of the two held track axes: left = move + turn, right = move − turn,
-/// each clamped to ±100 % (PROTOCOL.md §2).
+/// each clamped to ±100 % (docs/protocol.md §2).
 pub const fn mix(move_: Percent, turn: Percent) -> (Percent, Percent) {
     // In 16 bits, clamped to ±100 and back to 8 (on AVR an 8-bit saturating add is longer).
     let m = move_.get() as i16;
@@ -213,7 +213,7 @@ impl Compensation {
     /// The upper clamp, 1.3.
     pub const MAX: Compensation = Compensation { num: 13, den: 10 };
 
-    /// nominal / measured, clamped to 0.8…1.3 (PROTOCOL.md §2); no reading (0) is the upper
+    /// nominal / measured, clamped to 0.8…1.3 (docs/protocol.md §2); no reading (0) is the upper
     /// clamp.
     pub const fn new(nominal_cv: u16, measured_cv: u16) -> Compensation {
         let (n, m) = (nominal_cv as u32, measured_cv as u32);
@@ -328,7 +328,7 @@ impl Duty {
 }
 
 /// PWM duty of a speed: ⌊|speed| × compensation × 255 / 100⌋, the sign as direction, at most
-/// 255 (PROTOCOL.md §2), exactly.
+/// 255 (docs/protocol.md §2), exactly.
 ///
 /// |speed| × 255 × numerator fits a `u32` (25 500 × 65 535 < 2³²); on AVR the multiplication
 /// is a shift-and-add and the division a shift-and-subtract (as [`div_rem`]'s).

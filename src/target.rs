@@ -6,11 +6,11 @@
 //! rendered *before* the read began, so answering a read byte is a table lookup: the slave
 //! barely stretches the clock (the Raspberry Pi's I2C controller mishandles clock stretching).
 //!
-//! The target applies the protocol's selection rules itself (PROTOCOL.md §1): a query frame
+//! The target applies the protocol's selection rules itself (docs/protocol.md §1): a query frame
 //! selects its response at once, so a query written and read back in one combined
 //! transaction returns that query's data with no race against the main loop. It also applies
 //! a read's side effects on what later reads see: the 0xEF sequence number and the clearing of
-//! the latched error bit (PROTOCOL.md §4, §8), and tells the main loop about them.
+//! the latched error bit (docs/protocol.md §4, §8), and tells the main loop about them.
 //!
 //! # Guarantees
 //!
@@ -128,7 +128,7 @@ impl RawFrame {
     }
 }
 
-/// Every response, rendered by the main loop from one consistent state (PROTOCOL.md §1).
+/// Every response, rendered by the main loop from one consistent state (docs/protocol.md §1).
 ///
 /// The status byte is rendered twice: as it is, and with the latched error cleared, which is
 /// what reads after a status read see until the next snapshot.
@@ -296,7 +296,7 @@ fn patch(snapshot: &mut [u8; SNAPSHOT], status_was_read: bool, sequence: u8) {
 }
 
 /// Frames the target holds for the main loop: eight back-to-back writes are never refused
-/// (PROTOCOL.md §1), whatever the main loop is doing while they arrive.
+/// (docs/protocol.md §1), whatever the main loop is doing while they arrive.
 pub const QUEUE: usize = 8;
 
 /// Bytes of one queue slot: the bytes a [`RawFrame`] keeps, then its length.
@@ -319,7 +319,7 @@ const fn next_slot(at: u8) -> u8 {
 }
 
 /// The writes that closed while the queue was full, kept so that nothing acknowledged is lost
-/// (PROTOCOL.md §1).
+/// (docs/protocol.md §1).
 ///
 /// With the queue full the target refuses every further data byte of a write ([`Target::acks_next`]),
 /// but it cannot refuse a write's first byte, which says whether the write is an E-stop, nor
@@ -427,7 +427,7 @@ pub struct Target {
 }
 
 impl Target {
-    /// A target at `address`, selecting Get Status (PROTOCOL.md §1), serving `responses`.
+    /// A target at `address`, selecting Get Status (docs/protocol.md §1), serving `responses`.
     ///
     /// A `const fn`: a board can build its target at compile time.
     pub const fn new(address: u8, responses: Responses) -> Target {
@@ -614,7 +614,7 @@ impl Target {
                 self.read_query = self.selected;
                 self.aim_read();
                 // A plain read's PEC starts with the read address byte (precomputed); a
-                // combined one's covers the write too. PEC is an extension (PROTOCOL.md §5):
+                // combined one's covers the write too. PEC is an extension (docs/protocol.md §5):
                 // protocol v1 reads have none.
                 if PEC {
                     self.read_pec = if combined {
@@ -707,7 +707,7 @@ impl Target {
             if PEC {
                 self.write_pec = self.write_pec.update(b);
             }
-            // Whether the next byte is taken (PROTOCOL.md §1, §3): with room in the queue,
+            // Whether the next byte is taken (docs/protocol.md §1, §3): with room in the queue,
             // always; with the queue full, only as far as an E-stop needs.
             let ff = u8::from(Code::EmergencyStop);
             let prefix = if len == 0 {
@@ -1048,7 +1048,7 @@ impl Target {
     /// its PEC right (a wrong PEC, a longer frame or `FF 01` is not flagged). Clears the flag.
     ///
     /// For an interrupt-driven board, to cut the motors in the interrupt itself instead of
-    /// waiting for the main loop (PROTOCOL.md §3 gives the E-stop 1 ms). The frame reaches the
+    /// waiting for the main loop (docs/protocol.md §3 gives the E-stop 1 ms). The frame reaches the
     /// controller as usual ([`Target::take_frame`], also when it closed with the queue full),
     /// and the controller latches the E-stop from it. Until [`Target::take_frame`] has returned
     /// `None` (every frame before and including it handled), the board should hold its motors
@@ -1467,7 +1467,7 @@ mod tests {
         core::iter::from_fn(|| t.take_frame().map(|f| f.kept().to_vec())).collect()
     }
 
-    /// PROTOCOL.md §1, §3: `FF 00` is never refused and always acts, whatever the queue holds:
+    /// docs/protocol.md §1, §3: `FF 00` is never refused and always acts, whatever the queue holds:
     /// flagged at once, and handled after the frames queued before it.
     #[test]
     fn with_the_queue_full_an_estop_is_never_refused() {

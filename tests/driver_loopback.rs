@@ -465,7 +465,7 @@ fn spacing_on_the_bus_clock() {
     assert!(d.status().is_ok());
 }
 
-// ---- Extensions (PROTOCOL.md §5–7) ----
+// ---- Extensions (docs/protocol.md §5–7) ----
 
 use hull_controller::driver::DiagnosticsText;
 use hull_controller::wire::response::{Capabilities, TelemetryFields};

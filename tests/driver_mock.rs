@@ -518,9 +518,9 @@ fn spacing_keeps_pec_and_address() {
     d.destroy().done();
 }
 
-// ---- Extensions (PROTOCOL.md §5–7, README "Extensions (opt-in)") ----
+// ---- Extensions (docs/protocol.md §5–7) ----
 //
-// Layouts and capability bits written out again from the README's table (the codes: in
+// Layouts and capability bits written out again from the tables of docs/protocol.md §6, §8 (the codes: in
 // `tests/common`).
 
 /// Capability bits of 0xF2.
@@ -553,7 +553,7 @@ fn plain_read_pec(addr: u8, response: &[u8]) -> u8 {
     crc8(&all)
 }
 
-/// The codes with 16-bit data, whose writes always carry a PEC (README, extensions table).
+/// The codes with 16-bit data, whose writes always carry a PEC (docs/protocol.md §6).
 const ALWAYS_PEC: [u8; 6] = [
     TRACKS_MOVE_16,
     TRACKS_TURN_16,

@@ -11,7 +11,7 @@
 //!   ticks, that nothing panics and the E-stop invariant holds.
 //!
 //! Addresses and codes (in `tests/common`), status bits and error codes (here) are defined
-//! again (spec §1, §3, §5; PROTOCOL.md §4, §8) instead of imported, so a wrong constant in the
+//! again (spec §1, §3, §5; docs/protocol.md §4, §8) instead of imported, so a wrong constant in the
 //! crate cannot pass its own test.
 // The full protocol (default features); tests/v1_only.rs covers a build without `ext`.
 #![cfg(feature = "ext")]
@@ -28,7 +28,7 @@ use proptest::prelude::*;
 
 // ---- The protocol, restated -------------------------------------------------------------
 
-// The address and the command codes: `common` (spec §1, §3; the README's extension table).
+// The address and the command codes: `common` (spec §1, §3; the extension table of docs/protocol.md §6).
 mod common;
 use common::code::{self, *};
 use common::ADDR;
@@ -47,7 +47,7 @@ const BATTERY_RELAY: u8 = 1 << 5;
 const ERROR_STATE: u8 = 1 << 6;
 const EMERGENCY_STOP: u8 = 1 << 7;
 
-/// PROTOCOL.md §4: 0xEF byte 14.
+/// docs/protocol.md §4: 0xEF byte 14.
 const E_UNKNOWN: u8 = 1;
 const E_LENGTH: u8 = 2;
 const E_RANGE: u8 = 3;
@@ -55,13 +55,13 @@ const E_PEC: u8 = 4;
 const E_VOLTAGE: u8 = 5;
 const E_I2C_TIMEOUT: u8 = 6;
 
-/// PROTOCOL.md §8: 0xE0 byte 4.
+/// docs/protocol.md §8: 0xE0 byte 4.
 const BATT_OK: u8 = 0;
 const BATT_LOW: u8 = 1;
 const BATT_FAULT: u8 = 2;
 const BATT_NO_READING: u8 = 3;
 
-/// Spec §8 and PROTOCOL.md §2–3.
+/// Spec §8 and docs/protocol.md §2–3.
 const MOTOR_TICK_MS: u32 = 20;
 const RAMP_STEP: i32 = 5;
 const TRACK_THRESHOLD: i32 = 20;
@@ -78,7 +78,7 @@ const RAW_12V: u16 = 443;
 
 const SMBUS: Crc<u8> = Crc::<u8>::new(&CRC_8_SMBUS);
 
-/// PROTOCOL.md §5: CRC(addr<<1 | 0, bytes…).
+/// docs/protocol.md §5: CRC(addr<<1 | 0, bytes…).
 fn pec(bytes: &[u8]) -> u8 {
     let mut d = SMBUS.digest();
     d.update(&[ADDR << 1]);
@@ -91,7 +91,7 @@ fn reference_cv(raw: u16) -> f64 {
     (raw as f64 / 1023.0 * 5.0 * (100_000.0 + 22_000.0) / 22_000.0 * 100.0).round()
 }
 
-/// PROTOCOL.md §2 with no battery reading: |speed| below the threshold drives 0, else
+/// docs/protocol.md §2 with no battery reading: |speed| below the threshold drives 0, else
 /// |speed| × 255 / 100, the sign as direction.
 fn duty_of(speed: i32, threshold: i32) -> i16 {
     if speed.abs() < threshold {
@@ -102,7 +102,7 @@ fn duty_of(speed: i32, threshold: i32) -> i16 {
 }
 
 /// The same with a battery reading of `cv`: the factor nominal (12.0 V) / measured, clamped
-/// to 0.8…1.3, then ⌊|speed| × factor × 255 / 100⌋ (PROTOCOL.md §2).
+/// to 0.8…1.3, then ⌊|speed| × factor × 255 / 100⌋ (docs/protocol.md §2).
 fn duty_at(speed: i32, threshold: i32, cv: u16) -> i16 {
     if speed.abs() < threshold {
         return 0;
@@ -679,7 +679,7 @@ fn battery_check_every_2000_ms_across_the_wrap() {
 fn motor_ramp_5_percent_per_20_ms() {
     let start = u32::MAX - 200;
     let mut rig = Rig::new(start);
-    // No battery reading: no compensation (PROTOCOL.md §2).
+    // No battery reading: no compensation (docs/protocol.md §2).
     rig.board_mut().battery_raw = None;
     rig.tick();
     rig.write(&[TRACKS_MOVE, 200]);
@@ -881,7 +881,7 @@ fn voltage_fault_latches_estop_opens_the_relay_and_clears_with_hysteresis() {
         } else {
             0
         };
-        // PROTOCOL.md §3: fault below the cut-off, never at a single low sample, and at the
+        // docs/protocol.md §3: fault below the cut-off, never at a single low sample, and at the
         // fourth in a row at the latest (8 s at 2 s a check, within the protocol's 10 s);
         // cleared above cut-off + hysteresis.
         if !fault && low_run >= 2 && (cv < CUTOFF_CV || low_run >= 4) {
@@ -1039,8 +1039,8 @@ fn step() -> impl Strategy<Value = Step> {
     ]
 }
 
-/// What a closed write means, decoded here from PROTOCOL.md §1–2, §5 and the README's
-/// extension table (valid frames only; `None` for rejected ones).
+/// What a closed write means, decoded here from docs/protocol.md §1–2, §5 and the extension table
+/// of docs/protocol.md §6 (valid frames only; `None` for rejected ones).
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Seen {
     Stop,

@@ -2,8 +2,8 @@
 //! wire ↔ percent, the arcade mix, ramps, deadband, duty, battery compensation,
 //! ADC → centivolts against the spec's f64 formula, and `div_round` against `u64`.
 //!
-//! The references here are written from the spec and PROTOCOL.md, not from the crate:
-//! spec §6.1 (raw − 100), PROTOCOL.md §2 (mix, ramp, threshold, compensation 0.8…1.3,
+//! The references here are written from the spec and docs/protocol.md, not from the crate:
+//! spec §6.1 (raw − 100), docs/protocol.md §2 (mix, ramp, threshold, compensation 0.8…1.3,
 //! duty = |speed| × 255 / 100) and spec §6.2 (V = raw / 1023 × Vref × (R1 + R2) / R2).
 
 use hull_controller::scale::{self, AdcRaw, AdcScale, Compensation, Duty};
@@ -13,9 +13,9 @@ use proptest::prelude::*;
 /// Spec §2: 100 is neutral, 0…200 the valid range.
 const WIRE_MAX: u8 = 200;
 const NEUTRAL: u8 = 100;
-/// PROTOCOL.md §2: duty = |speed| × 255 / 100.
+/// docs/protocol.md §2: duty = |speed| × 255 / 100.
 const FULL_DUTY: i16 = 255;
-/// PROTOCOL.md §2: compensation clamped to 0.8…1.3.
+/// docs/protocol.md §2: compensation clamped to 0.8…1.3.
 const COMP_MIN: f64 = 0.8;
 const COMP_MAX: f64 = 1.3;
 /// The 10-bit ADC's full scale (spec §6.2 divides by 1023).
@@ -303,7 +303,7 @@ proptest! {
                 "duty not monotone in |speed|: {small:?} vs {big:?}"
             );
         }
-        // PROTOCOL.md §2: ⌊|speed| × factor × 255 / 100⌋, at most 255; in f64 with a margin
+        // docs/protocol.md §2: ⌊|speed| × factor × 255 / 100⌋, at most 255; in f64 with a margin
         // for the float's rounding at exact integers.
         let (num, den) = comp.fraction();
         let exact = s.magnitude() as f64 * (num as f64 / den as f64) * FULL_DUTY as f64 / 100.0;

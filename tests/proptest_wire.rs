@@ -1,7 +1,7 @@
 //! Property tests of the wire layer: response layouts round-trip, `decode` inverts
 //! `Command::encode` (with PEC, and without it where the code allows: the 16-bit codes always
-//! carry theirs), and `decode` agrees with a reference decoder written here from PROTOCOL.md
-//! §1–2 and §5 and the README's extension table on arbitrary bytes.
+//! carry theirs), and `decode` agrees with a reference decoder written here from docs/protocol.md
+//! §1–2 and §5 and the extension table of docs/protocol.md §6 on arbitrary bytes.
 //!
 //! Codes (in `tests/common`), lengths and the PEC are defined again, not taken from the crate
 //! (the PEC with the `crc` crate's `CRC_8_SMBUS`), so a wrong constant in the crate cannot pass
@@ -30,7 +30,7 @@ const TELEMETRY_MASK: u16 = 0x03FF;
 
 const SPEED_CODES: [u8; 4] = [TURRET_ROTATE, TURRET_ELEVATE, TRACKS_MOVE, TRACKS_TURN];
 /// Codes whose data is a little-endian 16-bit value: `[code, lo, hi, pec]`, the PEC not
-/// optional (the README's extension table): `[code, lo, hi]` alone is rejected, error 4.
+/// optional (the extension table of docs/protocol.md §6): `[code, lo, hi]` alone is rejected, error 4.
 const WIDE_CODES: [u8; 6] = [
     TURRET_ROTATE_16,
     TURRET_ELEVATE_16,
@@ -77,7 +77,7 @@ fn known(code: u8) -> bool {
         || QUERY_CODES.contains(&code)
 }
 
-/// PROTOCOL.md §4: error codes.
+/// docs/protocol.md §4: error codes.
 const E_UNKNOWN: u8 = 1;
 const E_LENGTH: u8 = 2;
 const E_RANGE: u8 = 3;
@@ -85,7 +85,7 @@ const E_PEC: u8 = 4;
 
 const SMBUS: Crc<u8> = Crc::<u8>::new(&CRC_8_SMBUS);
 
-/// PROTOCOL.md §5: CRC(addr<<1 | 0, bytes…).
+/// docs/protocol.md §5: CRC(addr<<1 | 0, bytes…).
 fn pec_of_write(addr: u8, bytes: &[u8]) -> u8 {
     let mut d = SMBUS.digest();
     d.update(&[addr << 1]);
@@ -100,7 +100,7 @@ fn config() -> ProptestConfig {
     }
 }
 
-/// The range of a 16-bit code's value (the README's extension table).
+/// The range of a 16-bit code's value (the extension table of docs/protocol.md §6).
 fn wide_in_range(code: u8, v: u16) -> bool {
     match code {
         TELEMETRY_SELECT => v & !TELEMETRY_MASK == 0,
@@ -286,8 +286,8 @@ fn codes_and_reserved_values_round_trip_exhaustively() {
             QUERY_CODES.contains(&b).then_some(b)
         );
     }
-    // PROTOCOL.md §8 lengths.
-    // The README's extension table: each response starts with its code; 0xE5's longest is the
+    // docs/protocol.md §8 lengths.
+    // The extension table of docs/protocol.md §6: each response starts with its code; 0xE5's longest is the
     // code, the mask and all ten fields.
     let lens = [
         (GET_BATTERY, 5),
@@ -331,7 +331,7 @@ fn gps_precise_from_gps_does_not_overflow() {
     assert!(p.lat_e7 > 0 && p.lon_e7 < 0);
 }
 
-/// PROTOCOL.md §5: "A bad PEC: frame ignored". A single bit error in the code byte of
+/// docs/protocol.md §5: "A bad PEC: frame ignored". A single bit error in the code byte of
 /// `[0x20, 150, pec]` (Tracks Move +50 % with PEC) gives `[0x22, 150, pec]`: three bytes of the
 /// 16-bit Tracks Move, value `pec << 8 | 150` in 0.01 %, which was once accepted as a write
 /// without PEC whenever that value was in range. Fourteen such flips exist: 0x10 → 0x12, 0x50;
@@ -450,7 +450,7 @@ proptest! {
             sequence: seq,
         };
         let e = a.encode();
-        // PROTOCOL.md §8: 0 status · 1–2 cV · 3 battery status · 4–5 X · 6–7 Y · 8–11 speeds ·
+        // docs/protocol.md §8: 0 status · 1–2 cV · 3 battery status · 4–5 X · 6–7 Y · 8–11 speeds ·
         // 12 fix · 13 satellites · 14 last error · 15 sequence.
         let mut want = [0u8; 16];
         want[0] = status;
@@ -600,7 +600,7 @@ proptest! {
             prop_assert_eq!(RawFrame::new(plain.as_bytes()).decode(addr).unwrap().command, c);
         }
         if !matches!(c, Command::Probe | Command::ReadPointer) {
-            // PROTOCOL.md §1 defines no PEC form of the probe or the read pointer.
+            // docs/protocol.md §1 defines no PEC form of the probe or the read pointer.
             let with = plain.with_pec(addr);
             let bytes = with.as_bytes();
             prop_assert_eq!(bytes.len(), plain.as_bytes().len() + 1);

@@ -1,11 +1,11 @@
 //! The spec's own examples (§7.1 Python, §7.2 Arduino master) replayed at the byte level
-//! against `Hull`, with the response bytes and outputs PROTOCOL.md implies, worked out by
+//! against `Hull`, with the response bytes and outputs docs/protocol.md implies, worked out by
 //! hand from its rules:
 //!
 //! - speed ramps 5 % per 20 ms motor tick (ticks at power-on and every 20 ms after);
 //! - tracks below 20 %, turret below 25 % drive 0;
 //! - battery compensation: nominal 12.00 V / filtered battery voltage, clamped to 0.8…1.3;
-//! - duty = ⌊|speed| × factor × 255 / 100⌋, sign = direction (the formula of PROTOCOL.md §2
+//! - duty = ⌊|speed| × factor × 255 / 100⌋, sign = direction (the formula of docs/protocol.md §2
 //!   taken exactly, truncated once at the end). At the default battery's 12.01 V the factor is
 //!   12.00 / 12.01 = 0.99917, so 20 % drives 50 (not 51) and 100 % drives 254;
 //! - cannon: the pulse in ms, then 2000 ms of cooldown from its end;
@@ -104,7 +104,7 @@ fn cannon_cycle() {
 }
 
 /// Spec §7.2: `setup()` waits 1000 ms; `loop()` sends `0x20 150`, waits 1000 ms, sends
-/// `0x21 100`. Turn 0 does not stop Move (PROTOCOL.md §2: two held axes).
+/// `0x21 100`. Turn 0 does not stop Move (docs/protocol.md §2: two held axes).
 #[test]
 fn arduino_master_example() {
     let mut b = Bench::new();

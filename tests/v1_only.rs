@@ -1,7 +1,7 @@
 //! The core built without the `ext` feature (`cargo test --no-default-features`): protocol v1
 //! exactly, as the ATmega328P firmware's budget build runs it. Every extension code is an
-//! unknown command (ignored, error latched, PROTOCOL.md §4), the selection stays, and there is
-//! no PEC framing (PROTOCOL.md §5 is an extension, the spec's "Checksum Byte").
+//! unknown command (ignored, error latched, docs/protocol.md §4), the selection stays, and there is
+//! no PEC framing (docs/protocol.md §5 is an extension, the spec's "Checksum Byte").
 #![cfg(not(feature = "ext"))]
 
 use hull_controller::hw::*;
@@ -143,7 +143,7 @@ fn battery_response_reports_the_relay() {
     }
 }
 
-/// The I2C timeout (PROTOCOL.md §3) in protocol v1: a write the main loop has seen open for
+/// The I2C timeout (docs/protocol.md §3) in protocol v1: a write the main loop has seen open for
 /// 34 ms is kept; at 35 ms it is abandoned, its partial bytes dropped, and error 6 latched.
 /// The next transaction works.
 #[test]

@@ -1,5 +1,5 @@
 //! The virtual hull's script interpreter: every shipped script against its expected output
-//! (written by hand from PROTOCOL.md), bad lines, the clock, and protocol invariants played
+//! (written by hand from docs/protocol.md), bad lines, the clock, and protocol invariants played
 //! through scripts.
 // The full protocol (default features); tests/v1_only.rs covers a build without `ext`.
 #![cfg(feature = "ext")]
@@ -60,7 +60,7 @@ const SHIPPED: [&str; 14] = [
     "blink",
     "errors",
     "clock_wrap",
-    // One per extension (README, "Extensions").
+    // One per extension (docs/protocol.md §6).
     "ext_pec",
     "ext_params16",
     "ext_gps",
@@ -204,7 +204,7 @@ fn defaults_and_power_on() {
     assert_eq!(reads("wr E0 5\nwr F0 1"), ["b1 04 00 01 00", "21"]);
     // `set` before any other line configures the board before power-on: a flat battery's
     // first sample at t=0 (200 → 5.42 V < 6.00 V) opens the relay and reads low; a single low
-    // sample is no voltage fault (PROTOCOL.md §3), the second, at t=2000, is.
+    // sample is no voltage fault (docs/protocol.md §3), the second, at t=2000, is.
     assert_eq!(
         reads("set battery_raw 200\nwr F0 1\nwr E0 5\nrun_ms 2000\nwr F0 1\nwr E0 5"),
         ["01", "1e 02 00 00 01", "c0", "1e 02 00 00 02"]
@@ -365,7 +365,7 @@ fn a_rejected_frame_never_stops_later_valid_ones() {
     }
     // Many bad frames in a row, then a valid one.
     let mut script: String = (0..200)
-        // 0x80-0xDF: no code of the protocol or of its extensions (README).
+        // 0x80-0xDF: no code of the protocol or of its extensions (docs/protocol.md §6).
         .map(|i| format!("w {:02x} {:02x}\n", 0x80 + (i % 0x60), (i * 37) % 256))
         .collect();
     script.push_str("wr F0 1\nw 31 01\nwr F0 1\noutputs\n");

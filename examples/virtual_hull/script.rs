@@ -211,7 +211,7 @@ fn parse_set(args: &[&str]) -> Result<Cmd, String> {
 /// `ADDRESS << 1 | 1` (read).
 pub const ADDRESS: u8 = Config::DEFAULT.address;
 
-/// CRC-8/SMBUS (polynomial 0x07, initial value 0, no reflection, no final XOR; PROTOCOL.md §5),
+/// CRC-8/SMBUS (polynomial 0x07, initial value 0, no reflection, no final XOR; docs/protocol.md §5),
 /// bit by bit: written out again here rather than taken from the crate, so a script checks
 /// the controller's PEC against an independent one.
 pub fn crc8(bytes: &[u8]) -> u8 {
@@ -229,7 +229,7 @@ pub fn crc8(bytes: &[u8]) -> u8 {
     crc
 }
 
-/// The master's SMBus PEC (PROTOCOL.md §5), as `pec on` / `pec off` set it; off at the start.
+/// The master's SMBus PEC (docs/protocol.md §5), as `pec on` / `pec off` set it; off at the start.
 ///
 /// While on, every write part of a `w` or `wr` line gets its PEC byte appended (an
 /// address-only `w` stays address-only), and every read takes one byte more, the PEC, which

@@ -24,11 +24,11 @@ pub const DEFAULT_ADDRESS: u8 = 0x08;
 pub const MAX_WRITE: usize = 8;
 
 /// The longest response the driver reads, PEC excluded: room for the 32-byte ASCII
-/// diagnostics of PROTOCOL.md §6 (a v1 response is at most 16 bytes).
+/// diagnostics of docs/protocol.md §6 (a v1 response is at most 16 bytes).
 pub const MAX_READ: usize = 32;
 
-/// Reads an extension query makes after its write, at most (PROTOCOL.md §6, README
-/// "Extensions"): the first at once, each further one after [`EXTENSION_RETRY_US`].
+/// Reads an extension query makes after its write, at most (docs/protocol.md §1):
+/// the first at once, each further one after [`EXTENSION_RETRY_US`].
 pub const EXTENSION_READ_ATTEMPTS: u32 = 3;
 
 /// The pause before each further read of an extension query, in µs, through the caller's
@@ -137,7 +137,7 @@ impl<P: Pacing> Core<P> {
     }
 
     /// The bytes of a write of `payload` (code and data), with its PEC when enabled
-    /// (PROTOCOL.md §5: CRC(addr<<1 | 0, payload…)).
+    /// (docs/protocol.md §5: CRC(addr<<1 | 0, payload…)).
     pub(crate) fn frame<E>(&self, payload: &[u8]) -> Result<WriteBuf, Error<E>> {
         self.check_address()?;
         let mut out = WriteBuf {
@@ -187,7 +187,7 @@ impl<P: Pacing> Core<P> {
     }
 
     /// Checks the PEC of a combined write-then-read: `rx` holds the response and, with PEC,
-    /// its PEC byte: CRC(addr<<1 | 0, request…, addr<<1 | 1, response…) (PROTOCOL.md §5).
+    /// its PEC byte: CRC(addr<<1 | 0, request…, addr<<1 | 1, response…) (docs/protocol.md §5).
     pub(crate) fn check_response<E>(&self, request: &[u8], rx: &[u8]) -> Result<(), Error<E>> {
         if !self.pec {
             return Ok(());
@@ -217,7 +217,7 @@ impl<P: Pacing> Core<P> {
     }
 
     /// The write of an extension query: `[code]`, or with PEC `[code, 0x00, pec]`
-    /// (PROTOCOL.md §1 `[query, x, pec]`). The 3-byte form, not `[code, pec]`: the controller
+    /// (docs/protocol.md §1 `[query, x, pec]`). The 3-byte form, not `[code, pec]`: the controller
     /// checks the PEC of a 3-byte query frame, and of a 3-byte frame of every command with one
     /// data byte, so a code byte corrupted into such a command is rejected, where `[code,
     /// pec]` would be obeyed with the PEC byte as its data. (A frame of a 16-bit code always
@@ -232,7 +232,7 @@ impl<P: Pacing> Core<P> {
 
     /// The length of the extension response in `rx` (of which `read` bytes were asked for,
     /// PEC excluded), after checking its PEC when on: a plain read's PEC is
-    /// CRC(addr<<1 | 1, response…) (PROTOCOL.md §5). 0xE5's length follows its mask.
+    /// CRC(addr<<1 | 1, response…) (docs/protocol.md §5). 0xE5's length follows its mask.
     pub(crate) fn checked_len<E>(
         &self,
         query: Query,
@@ -324,7 +324,7 @@ macro_rules! driver {
                 self.i2c
             }
 
-            /// Turns the PEC (PROTOCOL.md §5) on or off. On: every write carries a PEC byte,
+            /// Turns the PEC (docs/protocol.md §5) on or off. On: every write carries a PEC byte,
             /// and every query reads one byte more and checks it, returning [`Error::Pec`]
             /// on a mismatch. The controller accepts writes with and without PEC, unless its
             /// PEC-mandatory option is on (`set_pec_required`, which turns the driver's PEC
@@ -464,7 +464,7 @@ macro_rules! driver {
             }
 
             /// 0x21 Tracks Turn: right (+) or left (−). Move and Turn are independent axes
-            /// (PROTOCOL.md §2).
+            /// (docs/protocol.md §2).
             pub $($kw)* fn tracks_turn(&mut self, speed: Percent) -> Result<(), Error<I2C::Error>> {
                 self.set_speed(Axis::Turn, speed) $($aw)*
             }
@@ -506,7 +506,7 @@ macro_rules! driver {
 
             /// 0x32 Cannon Fire: a pulse of `pulse_ms` ms (0 is a no-op on the controller).
             /// The controller fires only when ready and ignores the command otherwise
-            /// (PROTOCOL.md §2); check [`Self::cannon_ready`] first to know.
+            /// (docs/protocol.md §2); check [`Self::cannon_ready`] first to know.
             pub $($kw)* fn fire(&mut self, pulse_ms: u8) -> Result<(), Error<I2C::Error>> {
                 self.command(Command::Fire { pulse_ms }) $($aw)*
             }
@@ -527,7 +527,7 @@ macro_rules! driver {
             }
 
             /// `0xFF 0x00` Emergency Stop: every output off at once, latched until
-            /// [`Self::resume`] (PROTOCOL.md §3).
+            /// [`Self::resume`] (docs/protocol.md §3).
             pub $($kw)* fn emergency_stop(&mut self) -> Result<(), Error<I2C::Error>> {
                 self.command(Command::EmergencyStop) $($aw)*
             }
@@ -571,13 +571,13 @@ macro_rules! driver {
             }
 
             /// 0xF0 Get Status (1 byte), every bit kept. Reading it clears the controller's
-            /// latched error bit (PROTOCOL.md §4).
+            /// latched error bit (docs/protocol.md §4).
             pub $($kw)* fn status(&mut self) -> Result<Status, Error<I2C::Error>> {
                 let [b] = self.query::<1>(Query::Status) $($aw)*?;
                 Ok(Status::from_bits_retain(b))
             }
 
-            // ---- Extensions (**ext**, PROTOCOL.md §5–7, README "Extensions") ----
+            // ---- Extensions (**ext**, docs/protocol.md §5–7) ----
 
             /// Writes the extension query `query` (a transaction of its own, ended by STOP),
             /// then reads its response with plain reads: up to [`EXTENSION_READ_ATTEMPTS`],
@@ -634,7 +634,7 @@ macro_rules! driver {
             /// read of the [`EXTENSION_READ_ATTEMPTS`] starts with `F2 'H' 'C'` (a v1
             /// controller keeps answering with its status byte, and latches its error bit for
             /// the unknown code 0xF2: read [`Self::status`] to clear it; the published
-            /// reference firmware instead stops its periodic work for good, PROTOCOL.md §9, so
+            /// reference firmware instead stops its periodic work for good, docs/protocol.md §9, so
             /// do not ask it). Does not change [`Self::capabilities`]; [`Self::probe`] does.
             pub $($kw)* fn version<D: $delay>(
                 &mut self,
@@ -681,7 +681,7 @@ macro_rules! driver {
                 self.set_speed16(axis, speed) $($aw)*
             }
 
-            /// `0x33 0x01` Weapon Arm (**ext**, PROTOCOL.md §7): with arming required, the
+            /// `0x33 0x01` Weapon Arm (**ext**, docs/protocol.md §7): with arming required, the
             /// cannon fires and the laser lights only while armed. Ignored in E-stop; E-stop
             /// and link loss disarm. Needs [`Capabilities::ARMING`].
             pub $($kw)* fn arm(&mut self) -> Result<(), Error<I2C::Error>> {
@@ -713,7 +713,7 @@ macro_rules! driver {
                 result
             }
 
-            /// `0x60` Option: PEC mandatory (**ext**, PROTOCOL.md §5). Turning it on turns the
+            /// `0x60` Option: PEC mandatory (**ext**, docs/protocol.md §5). Turning it on turns the
             /// driver's own PEC on first (this write already carries one), and leaves it on:
             /// from then on the controller rejects every write without a valid PEC but
             /// queries and `FF 00`. Turning it off leaves the driver's PEC as it is. Needs
@@ -732,7 +732,7 @@ macro_rules! driver {
                 result
             }
 
-            /// `0x61` Option: link-loss timeout (**ext**, PROTOCOL.md §7): `[0x61, lo, hi, pec]` ms,
+            /// `0x61` Option: link-loss timeout (**ext**, docs/protocol.md §7): `[0x61, lo, hi, pec]` ms,
             /// off or 50…=60000. No valid frame (command or query write) for that long → the
             /// controller's failsafe: motion targets 0, laser and IR off, cannon inhibited,
             /// disarmed, until the next valid frame. Needs [`Capabilities::OPTIONS`] and
@@ -754,7 +754,7 @@ macro_rules! driver {
                 self.set_link_timeout(timeout) $($aw)*
             }
 
-            /// `0x62` Option: weapon arming required (**ext**, PROTOCOL.md §7). Setting it
+            /// `0x62` Option: weapon arming required (**ext**, docs/protocol.md §7). Setting it
             /// disarms. Needs [`Capabilities::OPTIONS`] and [`Capabilities::ARMING`].
             pub $($kw)* fn set_arming_required(&mut self, on: bool) -> Result<(), Error<I2C::Error>> {
                 self.ext_command(
@@ -934,7 +934,7 @@ mod tests {
         );
     }
 
-    /// 0xF1's response is 32 bytes (PROTOCOL.md §6), its code and then at most 31 of text,
+    /// 0xF1's response is 32 bytes (docs/protocol.md §6), its code and then at most 31 of text,
     /// and the text type holds exactly that.
     #[test]
     fn diagnostics_text_holds_31_bytes() {

@@ -16,7 +16,7 @@
 //! | [`emergency_stop`](crate::driver::HullController::emergency_stop), [`resume`](crate::driver::HullController::resume) | write `[0xFF, 0 / 1]` |
 //! | [`battery`](crate::driver::HullController::battery), [`position`](crate::driver::HullController::position), [`cannon_ready`](crate::driver::HullController::cannon_ready), [`gps`](crate::driver::HullController::gps), [`all_sensors`](crate::driver::HullController::all_sensors), [`status`](crate::driver::HullController::status) | `write_read`: write `[0xE0 / 0xE1 / 0xE2 / 0xE3 / 0xEF / 0xF0]`, repeated START, read 5 / 4 / 1 / 8 / 16 / 1 bytes |
 //!
-//! The extensions (**ext**, PROTOCOL.md §5–7, the README's "Extensions (opt-in)" table):
+//! The extensions (**ext**, docs/protocol.md §5–7, the extension table of docs/protocol.md §6):
 //!
 //! | call | on the bus (address 0x08, PEC off) | needs |
 //! |---|---|---|
@@ -37,7 +37,7 @@
 //!
 //! - A v1 query is one combined transaction (write the code, repeated START, read), so the
 //!   controller answers exactly that query: no race with its main loop, and no other master's
-//!   selection in between (PROTOCOL.md §1).
+//!   selection in between (docs/protocol.md §1).
 //! - An extension query is a write, then plain reads (see [Extensions](#extensions)); a
 //!   response is used only when its byte 0 is the query's code (and, with PEC, its PEC
 //!   matches), so a stale or foreign response is never decoded as this query's.
@@ -46,7 +46,7 @@
 //!
 //! # PEC
 //!
-//! [`HullController::enable_pec`](crate::driver::HullController::enable_pec) turns on the SMBus PEC of PROTOCOL.md §5. Every write then
+//! [`HullController::enable_pec`](crate::driver::HullController::enable_pec) turns on the SMBus PEC of docs/protocol.md §5. Every write then
 //! ends with CRC-8/SMBUS over the address byte and the written bytes, `CRC(addr<<1 | 0, code,
 //! data)`. Every query reads one byte more and checks `CRC(addr<<1 | 0, code, addr<<1 | 1,
 //! response…)`, returning [`Error::Pec`](crate::driver::Error::Pec) on a mismatch. Its write part carries no PEC of its
@@ -65,7 +65,7 @@
 //! its status byte, which the driver reports as [`Error::NotReady`](crate::driver::Error::NotReady)
 //! ([`version`](crate::driver::HullController::version): `Ok(None)`). Every v1 call works on
 //! either kind of controller, unchanged. One caution: the published reference firmware stops
-//! its periodic work for good on an unknown code (PROTOCOL.md §9), 0xF2 included; do not
+//! its periodic work for good on an unknown code (docs/protocol.md §9), 0xF2 included; do not
 //! probe a controller that may run it.
 //!
 //! **Extension queries** are two transactions. The controller renders extension responses
@@ -82,7 +82,7 @@
 //! comes before the controller's next main-loop pass), and a `DelayNs` makes that one call
 //! instead of a retry loop in every caller.
 //!
-//! With PEC on, the query's write is `[code, 0x00, pec]`, PROTOCOL.md §1's
+//! With PEC on, the query's write is `[code, 0x00, pec]`, docs/protocol.md §1's
 //! `[query, x, pec]` (the controller checks its PEC, and a code byte corrupted into a
 //! one-data-byte command is rejected by it too, where `[code, pec]` would be obeyed), and
 //! each read takes one byte more, checked as a plain read's PEC, CRC(addr<<1 | 1,

@@ -20,7 +20,7 @@ pub enum Error<E> {
     /// whether the write reached the controller depends on where the bus failed.
     /// [`Error::bus_error`] gives the HAL's own error.
     I2c(E),
-    /// A response's PEC byte did not match (PROTOCOL.md §5): the response is discarded.
+    /// A response's PEC byte did not match (docs/protocol.md §5): the response is discarded.
     Pec {
         /// The PEC the driver computed over the transaction.
         expected: u8,
@@ -37,7 +37,7 @@ pub enum Error<E> {
         /// Milliseconds until the next transaction may start.
         wait_ms: u32,
     },
-    /// An extension query (**ext**, PROTOCOL.md §6) was written, but none of the
+    /// An extension query (**ext**, docs/protocol.md §6) was written, but none of the
     /// [`EXTENSION_READ_ATTEMPTS`](super::EXTENSION_READ_ATTEMPTS) reads after it returned a
     /// response starting with the query's code: the controller had not rendered it yet (call
     /// again), or it does not know the query (a v1 controller answers with its status byte;

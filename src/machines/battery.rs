@@ -1,9 +1,9 @@
 //! The battery monitor: a sample every check interval (spec §8: 2000 ms), a moving average
-//! (PROTOCOL.md §8: 5 samples), the voltage fault with hysteresis (PROTOCOL.md §3).
+//! (docs/protocol.md §8: 5 samples), the voltage fault with hysteresis (docs/protocol.md §3).
 //!
 //! # When the voltage fault trips
 //!
-//! PROTOCOL.md §3: a battery that falls below the cut-off and stays there trips the fault
+//! docs/protocol.md §3: a battery that falls below the cut-off and stays there trips the fault
 //! within 10 s of the drop, whatever the voltage before; a single low sample never does. The
 //! monitor raises the fault at a sample below the cut-off that follows another one below it
 //! (never at the first), when either
@@ -25,7 +25,7 @@ use crate::wire::response::BatteryStatus;
 const WINDOW: usize = Config::MAX_BATTERY_WINDOW as usize;
 
 /// A run of low samples trips the fault before the next sample would come this long after the
-/// drop: the protocol's 10 s (PROTOCOL.md §3) less a margin for the ADC conversion and a late
+/// drop: the protocol's 10 s (docs/protocol.md §3) less a margin for the ADC conversion and a late
 /// poll.
 pub const TRIP_MS: u32 = 9_000;
 // `push` takes ring positions modulo the window with a mask.
@@ -343,7 +343,7 @@ mod tests {
         assert_eq!(b.status(&c), BatteryStatus::Low);
     }
 
-    /// "Below" is strict (PROTOCOL.md §3): at the cut-off no fault, at the warning level Ok.
+    /// "Below" is strict (docs/protocol.md §3): at the cut-off no fault, at the warning level Ok.
     #[test]
     fn thresholds_are_strict() {
         let s = cfg().adc_scale;
@@ -385,7 +385,7 @@ mod tests {
         );
     }
 
-    /// PROTOCOL.md §3: a sustained drop below the cut-off trips the fault within 10 s, whatever
+    /// docs/protocol.md §3: a sustained drop below the cut-off trips the fault within 10 s, whatever
     /// the voltage before, at every phase of the drop against the 2000 ms check, polled every
     /// millisecond; the moment is the one the rule in the module docs names.
     #[test]

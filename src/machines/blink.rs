@@ -1,4 +1,4 @@
-//! BLINK: 500 ms on / 500 ms off, one phase shared by every blinking light (PROTOCOL.md §2).
+//! BLINK: 500 ms on / 500 ms off, one phase shared by every blinking light (docs/protocol.md §2).
 
 use crate::time::{poll_schedule, Duration, Instant};
 

@@ -1,4 +1,4 @@
-//! I2C-timeout tracking (PROTOCOL.md §3): a transaction left open longer than the SMBus
+//! I2C-timeout tracking (docs/protocol.md §3): a transaction left open longer than the SMBus
 //! clock-low timeout (35 ms) is abandoned and the peripheral re-initialised.
 
 use crate::time::{Duration, Instant};

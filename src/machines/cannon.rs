@@ -1,5 +1,5 @@
 //! The cannon: a pulse of 1–255 ms, then a cooldown measured from the end of the pulse
-//! (spec §8: 2000 ms; PROTOCOL.md §2).
+//! (spec §8: 2000 ms; docs/protocol.md §2).
 
 use crate::time::{Duration, Instant};
 
@@ -22,7 +22,7 @@ pub enum CannonState {
     },
 }
 
-/// Why a fire command was not obeyed (ignored and counted, no error: PROTOCOL.md §2).
+/// Why a fire command was not obeyed (ignored and counted, no error: docs/protocol.md §2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum FireError {

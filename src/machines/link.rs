@@ -1,4 +1,4 @@
-//! The link-loss failsafe (**ext**, PROTOCOL.md §7): no valid frame for the timeout → the
+//! The link-loss failsafe (**ext**, docs/protocol.md §7): no valid frame for the timeout → the
 //! controller makes the hull safe; the next valid frame restores the link.
 
 use crate::time::{Duration, Instant};

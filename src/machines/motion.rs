@@ -1,4 +1,4 @@
-//! The motor ramps: held axes, arcade mix, and one ramp step per 20 ms tick (PROTOCOL.md §2).
+//! The motor ramps: held axes, arcade mix, and one ramp step per 20 ms tick (docs/protocol.md §2).
 
 use crate::hw::Motor;
 use crate::scale::{self, Compensation, Duty};
@@ -99,7 +99,7 @@ impl Motion {
         self.speed == self.motor_targets()
     }
 
-    /// The duty a motor drives: deadband at `threshold`, then compensation (PROTOCOL.md §2).
+    /// The duty a motor drives: deadband at `threshold`, then compensation (docs/protocol.md §2).
     pub fn duty(&self, motor: Motor, threshold: u8, compensation: Compensation) -> Duty {
         scale::duty(scale::deadband(self.speed(motor), threshold), compensation)
     }

@@ -63,15 +63,15 @@ pub const MAX_FRAME: usize = 4;
 pub const MAX_RESPONSE: usize = 16;
 
 byte_enum! {
-    /// Byte 0 of every write (spec §3, PROTOCOL.md §1).
+    /// Byte 0 of every write (spec §3, docs/protocol.md §1).
     pub enum Code {
-        /// 0x00: the read-pointer no-op Linux sends before a block read (PROTOCOL.md §1).
+        /// 0x00: the read-pointer no-op Linux sends before a block read (docs/protocol.md §1).
         ReadPointer = 0x00,
         /// 0x10 Turret Rotate.
         TurretRotate = 0x10,
         /// 0x11 Turret Elevate.
         TurretElevate = 0x11,
-        /// 0x12 Turret Rotate, 16-bit (**ext**, PROTOCOL.md §6).
+        /// 0x12 Turret Rotate, 16-bit (**ext**, docs/protocol.md §6).
         TurretRotate16 = 0x12,
         /// 0x13 Turret Elevate, 16-bit (**ext**).
         TurretElevate16 = 0x13,
@@ -89,7 +89,7 @@ byte_enum! {
         Ir = 0x31,
         /// 0x32 Cannon Fire.
         CannonFire = 0x32,
-        /// 0x33 Weapon Arm / Disarm (**ext**, PROTOCOL.md §7).
+        /// 0x33 Weapon Arm / Disarm (**ext**, docs/protocol.md §7).
         Arm = 0x33,
         /// 0x40 Front Lights.
         FrontLights = 0x40,
@@ -99,9 +99,9 @@ byte_enum! {
         TelemetrySelect = 0x50,
         /// 0x60 Option: PEC mandatory (**ext**).
         OptionPecRequired = 0x60,
-        /// 0x61 Option: link-loss timeout (**ext**, PROTOCOL.md §7).
+        /// 0x61 Option: link-loss timeout (**ext**, docs/protocol.md §7).
         OptionLinkTimeout = 0x61,
-        /// 0x62 Option: weapon arming required (**ext**, PROTOCOL.md §7).
+        /// 0x62 Option: weapon arming required (**ext**, docs/protocol.md §7).
         OptionArmingRequired = 0x62,
         /// 0xE0 Get Battery.
         GetBattery = 0xE0,
@@ -135,7 +135,7 @@ byte_enum! {
 }
 
 impl Code {
-    /// True for the codes PROTOCOL.md §6–7 adds to the spec's (**ext**). Without the `ext`
+    /// True for the codes docs/protocol.md §6–7 adds to the spec's (**ext**). Without the `ext`
     /// feature [`decode`] rejects them as unknown codes.
     pub const fn is_extension(self) -> bool {
         // The 16-bit codes, and the extensions with one data byte or none.
@@ -171,7 +171,7 @@ impl Code {
     }
 }
 
-/// A query: a code whose write selects what the next read returns (spec §4, PROTOCOL.md §6).
+/// A query: a code whose write selects what the next read returns (spec §4, docs/protocol.md §6).
 ///
 /// Each variant's discriminant is its code, so [`Query::code`] is a cast and
 /// [`Query::from_code`] a range check: no lookup table (on AVR one would take SRAM).
@@ -190,7 +190,7 @@ pub enum Query {
     Gps = 0xE3,
     /// 0xEF, 16 bytes.
     AllSensors = 0xEF,
-    /// 0xF0, 1 byte; selected after reset (PROTOCOL.md §1).
+    /// 0xF0, 1 byte; selected after reset (docs/protocol.md §1).
     #[default]
     Status = 0xF0,
     /// 0xE4 (**ext**), 15 bytes: see [`response::GpsPrecise`].
@@ -278,7 +278,7 @@ impl Query {
         self as u8
     }
 
-    /// True for the extension queries of PROTOCOL.md §6.
+    /// True for the extension queries of docs/protocol.md §6.
     ///
     /// Their responses start with the query's code and come from one buffer the main loop
     /// fills once it has seen the query's write: a master writes the query, then reads (the
@@ -317,7 +317,7 @@ impl Query {
     }
 }
 
-/// A controller option (**ext**, PROTOCOL.md §6–7), set with 0x60–0x62.
+/// A controller option (**ext**, docs/protocol.md §6–7), set with 0x60–0x62.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
@@ -405,7 +405,7 @@ pub enum Command {
 }
 
 impl Command {
-    /// True for commands that drive an actuator (those ignored in E-stop, PROTOCOL.md §3).
+    /// True for commands that drive an actuator (those ignored in E-stop, docs/protocol.md §3).
     pub const fn is_actuator(&self) -> bool {
         matches!(
             self,
@@ -521,7 +521,7 @@ impl Encoded {
         }
     }
 
-    /// Appends the PEC of this write to `address` (PROTOCOL.md §5).
+    /// Appends the PEC of this write to `address` (docs/protocol.md §5).
     pub fn with_pec(mut self, address: u8) -> Encoded {
         let p = pec::of_write(address, self.as_bytes());
         self.push(p);
@@ -544,7 +544,7 @@ pub struct Frame {
     pub pec: bool,
 }
 
-/// Why a write was rejected (PROTOCOL.md §1, §2, §5). Each maps to an [`ErrorCode`].
+/// Why a write was rejected (docs/protocol.md §1, §2, §5). Each maps to an [`ErrorCode`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum DecodeError {
@@ -580,7 +580,7 @@ pub enum DecodeError {
 }
 
 impl DecodeError {
-    /// The error code reported in byte 14 of 0xEF (PROTOCOL.md §4).
+    /// The error code reported in byte 14 of 0xEF (docs/protocol.md §4).
     pub const fn code(&self) -> ErrorCode {
         match self {
             DecodeError::UnknownCode(_) => ErrorCode::UnknownCode,
@@ -618,7 +618,7 @@ impl fmt::Display for DecodeError {
 
 impl core::error::Error for DecodeError {}
 
-/// The error codes of PROTOCOL.md §4 (0xEF byte 14).
+/// The error codes of docs/protocol.md §4 (0xEF byte 14).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[repr(u8)]
@@ -643,7 +643,7 @@ pub enum ErrorCode {
 }
 
 impl ErrorCode {
-    /// The code for a byte, `None` for values PROTOCOL.md does not define.
+    /// The code for a byte, `None` for values docs/protocol.md does not define.
     pub const fn from_raw(raw: u8) -> Option<ErrorCode> {
         Some(match raw {
             0 => ErrorCode::None,
@@ -724,7 +724,7 @@ pub(crate) const fn axis_of(code: u8) -> Axis {
     }
 }
 
-/// PEC framing (PROTOCOL.md §5, the spec's "Checksum Byte" future extension) is part of the
+/// PEC framing (docs/protocol.md §5, the spec's "Checksum Byte" future extension) is part of the
 /// extensions: without `ext`, a frame with a PEC byte is a frame of the wrong length, and the
 /// target serves no PEC byte after a response (`target`).
 pub(crate) const PEC_FRAMING: bool = cfg!(feature = "ext");
@@ -739,7 +739,7 @@ const fn takes_one_byte(code: u8) -> bool {
     ) || (cfg!(feature = "ext") && matches!(code, 0x33 | 0x60 | 0x62))
 }
 
-/// Decodes one write received at `address` (PROTOCOL.md §1–2, §5).
+/// Decodes one write received at `address` (docs/protocol.md §1–2, §5).
 ///
 /// Without the `ext` feature only protocol v1 decodes: the spec's codes, without PEC framing
 /// (a `[cmd, data, pec]` frame is [`DecodeError::WrongLength`]), and the extension codes
@@ -1049,7 +1049,7 @@ mod tests {
             }
         }
         assert_eq!(n, 15);
-        // PEC framing is an extension too (PROTOCOL.md §5): without `ext` a v1 write with its
+        // PEC framing is an extension too (docs/protocol.md §5): without `ext` a v1 write with its
         // PEC is a write of the wrong length, a query's too.
         let p = pec::of_write(A, &[0x20, 150]);
         err(
@@ -1272,7 +1272,7 @@ mod tests {
         assert_eq!(Code::from(0x77), Code::Unknown(0x77));
     }
 
-    /// Exactly the codes PROTOCOL.md §6–7 adds are extensions, in either build.
+    /// Exactly the codes docs/protocol.md §6–7 adds are extensions, in either build.
     #[test]
     fn extension_codes_are_exactly_protocol_md_s() {
         let codes: std::vec::Vec<u8> = (0..=u8::MAX)

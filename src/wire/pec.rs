@@ -1,4 +1,4 @@
-//! SMBus Packet Error Code (PROTOCOL.md §5): CRC-8, polynomial 0x07, initial value 0,
+//! SMBus Packet Error Code (docs/protocol.md §5): CRC-8, polynomial 0x07, initial value 0,
 //! no reflection, no final XOR (`CRC-8/SMBUS`, check value 0xF4).
 //!
 //! Computed with no table (see [`Pec::update`]): a table would be copied into the ATmega328P's

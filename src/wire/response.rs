@@ -1,4 +1,4 @@
-//! Response layouts (spec §4, PROTOCOL.md §8). All multi-byte values little-endian.
+//! Response layouts (spec §4, docs/protocol.md §8). All multi-byte values little-endian.
 //!
 //! Each layout encodes to a fixed-size array and decodes back from one; decoding never fails
 //! on a byte the layout reserves: enums keep unknown values.
@@ -135,7 +135,7 @@ impl Position {
     }
 }
 
-/// 0xE3 Get GPS, 8 bytes (PROTOCOL.md §6: lat and lon in 0.01°, altitude in m).
+/// 0xE3 Get GPS, 8 bytes (docs/protocol.md §6: lat and lon in 0.01°, altitude in m).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
@@ -188,7 +188,7 @@ impl Gps {
     }
 }
 
-/// 0xEF Get All Sensors, 16 bytes (PROTOCOL.md §8).
+/// 0xEF Get All Sensors, 16 bytes (docs/protocol.md §8).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct AllSensors {
@@ -271,7 +271,7 @@ impl AllSensors {
         }
     }
 
-    /// The last error as a typed code, `None` for a value PROTOCOL.md does not define.
+    /// The last error as a typed code, `None` for a value docs/protocol.md does not define.
     pub const fn last_error_code(&self) -> Option<ErrorCode> {
         ErrorCode::from_raw(self.last_error)
     }
@@ -288,7 +288,7 @@ pub const fn next_sequence(seq: u8) -> u8 {
     }
 }
 
-/// 0xE4 Get GPS, precise (**ext**, PROTOCOL.md §6), 15 bytes: the code, lat and lon as i32 in
+/// 0xE4 Get GPS, precise (**ext**, docs/protocol.md §6), 15 bytes: the code, lat and lon as i32 in
 /// 1e-7°, altitude i32 in mm, fix, satellites.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -598,7 +598,7 @@ bitflags::bitflags! {
     /// Capability bits of 0xF2 (**ext**): what a controller supports beyond protocol v1.
     #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
     pub struct Capabilities: u16 {
-        /// SMBus PEC on writes and reads (PROTOCOL.md §5).
+        /// SMBus PEC on writes and reads (docs/protocol.md §5).
         const PEC = 1 << 0;
         /// 16-bit parameters 0x12, 0x13, 0x22, 0x23.
         const PARAMS_16 = 1 << 1;

@@ -7,7 +7,7 @@ bitflags::bitflags! {
     /// [`Status::from_bits_retain`] and loses nothing.
     #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
     pub struct Status: u8 {
-        /// Bit 0: the cannon would fire now (PROTOCOL.md §2: not firing, cooldown elapsed,
+        /// Bit 0: the cannon would fire now (docs/protocol.md §2: not firing, cooldown elapsed,
         /// not in E-stop).
         const CANNON_READY = 1 << 0;
         /// Bit 1: laser on.
@@ -20,7 +20,7 @@ bitflags::bitflags! {
         const REAR_LIGHT_ON = 1 << 4;
         /// Bit 5: battery relay closed.
         const BATTERY_RELAY = 1 << 5;
-        /// Bit 6: a fault is active or a protocol error was latched (PROTOCOL.md §4).
+        /// Bit 6: a fault is active or a protocol error was latched (docs/protocol.md §4).
         const ERROR_STATE = 1 << 6;
         /// Bit 7: the E-stop latch is set.
         const EMERGENCY_STOP = 1 << 7;

@@ -25,7 +25,7 @@ impl Percent {
     }
 
     /// Saturates `value` into −100…=+100. Used only where the protocol itself says
-    /// "clamped" (the arcade mix of PROTOCOL.md §2), never for input from the bus.
+    /// "clamped" (the arcade mix of docs/protocol.md §2), never for input from the bus.
     pub const fn saturating(value: i16) -> Percent {
         if value > 100 {
             Percent(100)
@@ -100,7 +100,7 @@ impl WireScale {
 }
 
 /// A signed percentage in units of 0.01 %, −10000…=+10000 (the 16-bit parameter
-/// extension of PROTOCOL.md §6).
+/// extension of docs/protocol.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct CentiPercent(i16);

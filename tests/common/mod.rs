@@ -1,5 +1,5 @@
 //! Shared by the integration tests: the protocol's numbers written out again from the spec
-//! and PROTOCOL.md (not imported from the crate, so a wrong constant there cannot pass its
+//! and docs/protocol.md (not imported from the crate, so a wrong constant there cannot pass its
 //! own test), a recording board and a bench that plays bus transactions against `Hull`.
 
 #![allow(dead_code)]
@@ -13,7 +13,7 @@ use hull_controller::{Config, Hull, Instant};
 
 /// The hull's 7-bit address (spec §1).
 pub const ADDR: u8 = 0x08;
-/// Address byte of a write (PROTOCOL.md §5).
+/// Address byte of a write (docs/protocol.md §5).
 pub const ADDR_W: u8 = ADDR << 1;
 /// Address byte of a read.
 pub const ADDR_R: u8 = (ADDR << 1) | 1;
@@ -38,7 +38,7 @@ pub mod code {
     pub const GET_STATUS: u8 = 0xF0;
     pub const EMERGENCY_STOP: u8 = 0xFF;
 
-    // The extensions (PROTOCOL.md §6–7, the README's extension table).
+    // The extensions (docs/protocol.md §6–7, the extension table of docs/protocol.md §6).
     pub const TURRET_ROTATE_16: u8 = 0x12;
     pub const TURRET_ELEVATE_16: u8 = 0x13;
     pub const TRACKS_MOVE_16: u8 = 0x22;
@@ -68,7 +68,7 @@ pub mod status {
     pub const EMERGENCY_STOP: u8 = 1 << 7;
 }
 
-/// 0xEF byte 14 (PROTOCOL.md §4).
+/// 0xEF byte 14 (docs/protocol.md §4).
 pub mod error_code {
     pub const NONE: u8 = 0;
     pub const UNKNOWN_CODE: u8 = 1;
@@ -86,7 +86,7 @@ pub const ALL_LEN: usize = 16;
 pub const RAW_12V: u16 = 443;
 pub const CV_12V: u16 = 1201;
 
-/// CRC-8/SMBUS (PROTOCOL.md §5), via the `crc` crate rather than the crate's own PEC.
+/// CRC-8/SMBUS (docs/protocol.md §5), via the `crc` crate rather than the crate's own PEC.
 pub fn pec(bytes: &[u8]) -> u8 {
     crc::Crc::<u8>::new(&crc::CRC_8_SMBUS).checksum(bytes)
 }

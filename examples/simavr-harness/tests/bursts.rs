@@ -1,4 +1,4 @@
-//! Traffic as a teleop master sends it (PROTOCOL.md §1, §3): bursts of writes back to back at
+//! Traffic as a teleop master sends it (docs/protocol.md §1, §3): bursts of writes back to back at
 //! the bus's own pace, at every phase of the main loop, in both firmware builds and at 100 and
 //! 400 kHz. Nothing the firmware acknowledges is lost, an acknowledged `FF 00` always acts, and
 //! a write it cannot take is refused on the bus (a data byte NACKed), never acknowledged and
@@ -150,7 +150,7 @@ fn check_estop(
     lat
 }
 
-/// PROTOCOL.md §1, §3: bursts of 3 to 8 writes back to back, then `FF 00`, with every motor
+/// docs/protocol.md §1, §3: bursts of 3 to 8 writes back to back, then `FF 00`, with every motor
 /// running, at 48 phases of the main loop around the motor tick (each burst starts from a
 /// burst's length before the tick to 0.6 ms into it): no write is refused, every motor output
 /// is 0 within 100 µs of the E-stop's STOP (the interrupt cuts them) and stays 0, and the

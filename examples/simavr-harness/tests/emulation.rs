@@ -99,7 +99,7 @@ fn spec_arduino_example() {
     }
 }
 
-/// `FF 00` drives every motor duty to 0 within 1 ms of its STOP (PROTOCOL.md §3).
+/// `FF 00` drives every motor duty to 0 within 1 ms of its STOP (docs/protocol.md §3).
 #[test]
 fn estop_zeroes_every_duty_within_1_ms() {
     let _g = lock();
@@ -159,7 +159,7 @@ fn estop_zeroes_every_duty_within_1_ms() {
         );
         w(&mut h, &[0x20, 200]);
         run_ms(&mut h, 500);
-        // 100 % at 12.01 V: 100 x 1200/1201 x 255/100 = 254.8 -> 254 (PROTOCOL.md §2)
+        // 100 % at 12.01 V: 100 x 1200/1201 x 255/100 = 254.8 -> 254 (docs/protocol.md §2)
         assert_eq!(
             h.outputs().duty[0..2],
             [254, 254],
@@ -270,7 +270,7 @@ fn voltage_fault_from_the_adc() {
         h.boot().unwrap();
         h.settle(2).unwrap();
         run_ms(&mut h, 5);
-        // One low sample: no fault yet (PROTOCOL.md §3), the relay open (below the cut-off).
+        // One low sample: no fault yet (docs/protocol.md §3), the relay open (below the cut-off).
         let b = wr(&mut h, &[0xE0], 5);
         assert_eq!(b, [0x1E, 0x02, 0, 0, 1], "{scl}: 542 cV, relay open, low");
         assert_eq!(
@@ -412,7 +412,7 @@ fn random_transactions_keep_the_estop_invariant() {
     for (seed, scl) in [(0x1234_5678u32, 100_000), (0x0BAD_F00D, 400_000)] {
         let mut rng = Rng(seed);
         let mut h = boot(scl);
-        // PROTOCOL.md §3: latched until resume; after resume still 0 until a new command
+        // docs/protocol.md §3: latched until resume; after resume still 0 until a new command
         let mut latched = false;
         let mut must_be_zero = false;
         let mut estops = 0;
@@ -649,7 +649,7 @@ fn shipped_scripts_match_the_host_model() {
 
 /// The firmware tells a repeated START from a STOP (both are TWI status 0xA0) by SDA, sampled
 /// after the SCL release: with the extensions, the PEC of a combined read covers the write
-/// (address bytes included, PROTOCOL.md §5) and that of a plain read only the read. A wrong
+/// (address bytes included, docs/protocol.md §5) and that of a plain read only the read. A wrong
 /// guess gives the other PEC, at either bus speed.
 #[test]
 fn repeated_start_is_told_from_stop() {

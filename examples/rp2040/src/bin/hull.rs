@@ -4,7 +4,7 @@
 //! 0x08 (spec §1). Its interrupt moves bytes between the peripheral's FIFOs and
 //! `hull_controller::target::Target`, and does one thing more: when a write closes that the
 //! core's `Target::take_estop` flags as an Emergency Stop, it zeroes the four motor PWM duties
-//! at once (PROTOCOL.md §3) and holds them at 0 until the main loop has taken the frame. The
+//! at once (docs/protocol.md §3) and holds them at 0 until the main loop has taken the frame. The
 //! main loop decodes and obeys whole frames (`Controller::handle`), runs the timers
 //! (`Controller::tick`, with `now` from the RP2040's microsecond timer in wrapping
 //! milliseconds), watches for a hung transaction (`Controller::watch_bus`), and installs each
@@ -83,7 +83,7 @@ const ADC_SCALE: AdcScale = match AdcScale::new(ADC_VREF_MV, R1_OHM, R2_OHM) {
     None => panic!("battery divider out of AdcScale's range"),
 };
 
-/// The spec's configuration (spec §8, PROTOCOL.md) with this board's ADC scale.
+/// The spec's configuration (spec §8, docs/protocol.md) with this board's ADC scale.
 const CONFIG: Config = Config {
     adc_scale: ADC_SCALE,
     ..Config::DEFAULT
@@ -247,7 +247,7 @@ impl Bus {
                     self.target.stop();
                 }
             }
-            // The E-stop fast path (PROTOCOL.md §3). A write closes in `Target::stop` (STOP)
+            // The E-stop fast path (docs/protocol.md §3). A write closes in `Target::stop` (STOP)
             // or `Target::start` (the repeated START of a combined transaction, seen here with
             // the first transfer after it); the core flags it if it decodes to Emergency Stop.
             // Checked after every event, so `FF 00` cuts the motors in this interrupt, not when
@@ -260,7 +260,7 @@ impl Bus {
         }
     }
 
-    /// Resets I2C0 and sets it up again (PROTOCOL.md §3: a hung transaction).
+    /// Resets I2C0 and sets it up again (docs/protocol.md §3: a hung transaction).
     fn reinit(&mut self, resets: &mut pac::RESETS) {
         if let Some(i2c) = self.i2c.take() {
             let (block, (sda, scl)) = i2c.free(resets);
@@ -534,7 +534,7 @@ fn main() -> ! {
     loop {
         let now = now(&timer);
 
-        // I2C timeout (PROTOCOL.md §3): check and abandon in one critical section, so a
+        // I2C timeout (docs/protocol.md §3): check and abandon in one critical section, so a
         // transaction that ends meanwhile is never the one abandoned.
         let timed_out = with_bus(|bus| {
             let hung = controller.watch_bus(now, bus.target.open_transaction());

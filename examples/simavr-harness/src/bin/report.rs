@@ -61,7 +61,7 @@ fn rng(s: &mut u32) -> u32 {
 /// response's PEC, which is then checked). A read of a response with its PEC is one byte longer
 /// than the response.
 fn ext_traffic() -> Vec<(Vec<u8>, usize, bool)> {
-    // The script language's PEC framing (PROTOCOL.md §5), as the `pec on` line turns it on.
+    // The script language's PEC framing (docs/protocol.md §5), as the `pec on` line turns it on.
     let with_pec = |bytes: &[u8]| PecMode { on: true }.frame(bytes);
     let mut t = vec![
         // smbus2 `write_byte_data` with PEC, the spec's commands.
