@@ -3,11 +3,12 @@
 #
 #   bash scripts/test.sh            # everything
 #   bash scripts/test.sh core       # just the library: fmt, clippy, tests, no_std builds
+#   bash scripts/test.sh cli        # the `hull` command-line tool
 #
-# Stages: core, fuzz, boards. FUZZ_SECONDS (default 30) bounds each fuzz target's run.
+# Stages: core, cli, fuzz, boards. FUZZ_SECONDS (default 30) bounds each fuzz target's run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-stages=("${@:-core fuzz boards}")
+stages=("${@:-core cli fuzz boards}")
 stages=(${stages[*]})
 FUZZ_SECONDS=${FUZZ_SECONDS:-30}
 
@@ -37,6 +38,13 @@ if want core; then
     --target avr-none -Zbuild-std=core --target-dir target/avr-core
   say "benches compile"
   cargo bench --no-run
+fi
+
+if want cli; then
+  say "hull CLI (cli/): clippy, unit and end-to-end tests over --virtual, docs"
+  cargo clippy -p hull-cli --all-targets -- -D warnings
+  cargo test -p hull-cli
+  RUSTDOCFLAGS="-D warnings" cargo doc -p hull-cli --no-deps
 fi
 
 if want fuzz; then

@@ -1,0 +1,323 @@
+//! The virtual hull behind `hull --virtual` and `Hull.virtual()` in Python: the controller
+//! (`hull_controller::Hull`) on simulated hardware with a simulated clock, reached through an
+//! in-process [`embedded_hal::i2c::I2c`] bus.
+//!
+//! - [`SimBoard`] implements every trait of `hull_controller::hw`: it records the signed duty
+//!   each motor was last driven at and the level of each switched output, and its inputs
+//!   (battery ADC, position, GPS) are plain fields. It is the board of the `virtual_hull`
+//!   example.
+//! - [`VirtualHull`] is a shared handle on the hull and its clock. It is the bus
+//!   ([`embedded_hal::i2c::I2c`]): each transaction is turned into the target's bus events
+//!   (START with the direction, one event per byte, repeated START at a change of direction,
+//!   STOP) and advances the clock by the time the bytes take on a 100 kHz bus (9 bit times a
+//!   byte, the address byte included: 90 µs). It is also the delay
+//!   ([`embedded_hal::delay::DelayNs`], advancing the clock instead of sleeping) and the
+//!   driver's spacing clock ([`VirtualHull::clock`]).
+//! - The controller's main loop runs at every whole millisecond the clock passes
+//!   (`Hull::tick`), so ramps, blinks, the cannon's cool-down and the link-loss failsafe
+//!   happen in simulated time, deterministically.
+
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use embedded_hal::delay::DelayNs;
+use embedded_hal::i2c::{ErrorKind, ErrorType, I2c, NoAcknowledgeSource, Operation};
+use hull_controller::hw::{
+    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, ResetCause, Watchdog,
+};
+use hull_controller::scale::{AdcRaw, Duty};
+use hull_controller::target::{BusEvent, Direction};
+use hull_controller::wire::response::{Gps, Position};
+use hull_controller::{Config, Hull, Instant};
+
+/// The battery ADC reading a fresh board returns: 443 of 1023 is 12.01 V with the spec's
+/// divider (Vref 5 V, R1 100 kΩ, R2 22 kΩ, spec §6.2), a healthy battery at the nominal
+/// 12.0 V of the battery compensation.
+pub const DEFAULT_BATTERY_RAW: u16 = 443;
+
+/// Simulated hardware. See the module docs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SimBoard {
+    /// Signed duty last driven, by motor: left, right, rotate, elevate.
+    pub duty: [i16; 4],
+    /// Level last set, by output: laser, IR, cannon, front, rear, relay.
+    pub levels: [bool; 6],
+    /// What the battery ADC reads (0–1023).
+    pub battery_raw: u16,
+    /// What the position source reports; `None`: no source.
+    pub position: Option<Position>,
+    /// What the GPS source reports; `None`: no receiver.
+    pub gps: Option<Gps>,
+    /// Watchdog feeds so far.
+    pub feeds: u64,
+    /// Battery ADC samples taken so far.
+    pub samples: u64,
+}
+
+impl Default for SimBoard {
+    fn default() -> Self {
+        SimBoard::new()
+    }
+}
+
+impl SimBoard {
+    /// Everything off, a healthy battery, no position source, no GPS receiver.
+    pub fn new() -> SimBoard {
+        SimBoard {
+            duty: [0; 4],
+            levels: [false; 6],
+            battery_raw: DEFAULT_BATTERY_RAW,
+            position: None,
+            gps: None,
+            feeds: 0,
+            samples: 0,
+        }
+    }
+
+    /// The signed duty `m` was last driven at.
+    pub fn motor(&self, m: Motor) -> i16 {
+        self.duty[m.index()]
+    }
+
+    /// The level `o` was last set to.
+    pub fn output(&self, o: Output) -> bool {
+        self.levels[o.index()]
+    }
+
+    /// The `outputs` line of the script language.
+    pub fn outputs_line(&self) -> String {
+        let b = |o| u8::from(self.output(o));
+        format!(
+            "outputs left={} right={} rotate={} elevate={} laser={} ir={} cannon={} front={} rear={} relay={}",
+            self.motor(Motor::Left),
+            self.motor(Motor::Right),
+            self.motor(Motor::Rotate),
+            self.motor(Motor::Elevate),
+            b(Output::Laser),
+            b(Output::Ir),
+            b(Output::Cannon),
+            b(Output::FrontLight),
+            b(Output::RearLight),
+            b(Output::Relay),
+        )
+    }
+}
+
+impl Motors for SimBoard {
+    fn drive(&mut self, motor: Motor, duty: Duty) {
+        self.duty[motor.index()] = duty.get();
+    }
+}
+
+impl Outputs for SimBoard {
+    fn set(&mut self, output: Output, on: bool) {
+        self.levels[output.index()] = on;
+    }
+}
+
+impl BatteryAdc for SimBoard {
+    fn sample(&mut self) -> Option<AdcRaw> {
+        self.samples += 1;
+        AdcRaw::new(self.battery_raw)
+    }
+}
+
+impl PositionSource for SimBoard {
+    fn position(&mut self) -> Option<Position> {
+        self.position
+    }
+}
+
+impl GpsSource for SimBoard {
+    fn gps(&mut self) -> Option<Gps> {
+        self.gps
+    }
+}
+
+impl Watchdog for SimBoard {
+    fn feed(&mut self) {
+        self.feeds += 1;
+    }
+}
+
+/// Microseconds one byte takes on a 100 kHz bus: 8 data bits and the acknowledge bit.
+pub const BYTE_US: u64 = 90;
+
+/// The hull, its board and the simulated clock.
+#[derive(Debug)]
+struct World {
+    hull: Hull<SimBoard>,
+    /// The simulated time in µs since power-on.
+    now_us: u64,
+    /// The last millisecond the controller's main loop ran at.
+    ticked_ms: u64,
+}
+
+impl World {
+    fn instant(&self) -> Instant {
+        // The controller's clock wraps at 2³² ms, as a `u32` millisecond counter does.
+        Instant::from_millis(self.ticked_ms as u32)
+    }
+
+    /// Lets `us` pass: one main-loop pass at every whole millisecond reached.
+    fn advance_us(&mut self, us: u64) {
+        self.now_us = self.now_us.saturating_add(us);
+        while self.ticked_ms < self.now_us / 1000 {
+            self.ticked_ms += 1;
+            let now = self.instant();
+            self.hull.tick(now);
+        }
+    }
+
+    fn event(&mut self, e: BusEvent) -> Option<u8> {
+        let now = self.instant();
+        self.hull.bus(now, e)
+    }
+
+    fn transaction(&mut self, ops: &mut [Operation<'_>]) {
+        let mut dir = None;
+        let mut bytes = 0u64;
+        for op in ops.iter_mut() {
+            match op {
+                Operation::Write(data) => {
+                    if dir != Some(Direction::Write) {
+                        self.event(BusEvent::Start(Direction::Write));
+                        dir = Some(Direction::Write);
+                        bytes += 1;
+                    }
+                    for &b in data.iter() {
+                        self.event(BusEvent::Write(b));
+                    }
+                    bytes += data.len() as u64;
+                }
+                Operation::Read(buf) => {
+                    if dir != Some(Direction::Read) {
+                        self.event(BusEvent::Start(Direction::Read));
+                        dir = Some(Direction::Read);
+                        bytes += 1;
+                    }
+                    for slot in buf.iter_mut() {
+                        // A target with nothing more to send leaves SDA high.
+                        *slot = self.event(BusEvent::Read).unwrap_or(0xFF);
+                    }
+                    bytes += buf.len() as u64;
+                }
+            }
+        }
+        if dir.is_none() {
+            // An empty transaction: an address-only write, as `i2cdetect` probes.
+            self.event(BusEvent::Start(Direction::Write));
+            bytes += 1;
+        }
+        self.event(BusEvent::Stop);
+        self.advance_us(bytes * BYTE_US);
+    }
+}
+
+/// A shared handle on a simulated hull and its clock: the bus, the delay and the clock of a
+/// driver. Clones share the same hull. See the module docs.
+#[derive(Debug, Clone)]
+pub struct VirtualHull {
+    world: Arc<Mutex<World>>,
+    address: u8,
+}
+
+impl Default for VirtualHull {
+    fn default() -> Self {
+        VirtualHull::new()
+    }
+}
+
+impl VirtualHull {
+    /// A hull with the default configuration (address 0x08) on a fresh [`SimBoard`],
+    /// powered on at 0 ms (its first main-loop pass has run).
+    pub fn new() -> VirtualHull {
+        VirtualHull::with_board(SimBoard::new())
+    }
+
+    /// A hull with the default configuration on this board, powered on at 0 ms.
+    pub fn with_board(board: SimBoard) -> VirtualHull {
+        let config = Config::DEFAULT;
+        let mut hull = Hull::new(config, ResetCause::PowerOn, board)
+            .expect("the default configuration is valid");
+        hull.tick(Instant::from_millis(0));
+        VirtualHull {
+            world: Arc::new(Mutex::new(World {
+                hull,
+                now_us: 0,
+                ticked_ms: 0,
+            })),
+            address: config.address,
+        }
+    }
+
+    fn world(&self) -> MutexGuard<'_, World> {
+        // A panic while the lock was held leaves a hull that is still consistent between
+        // bus events: go on with it.
+        self.world.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The hull's 7-bit bus address: a transaction to any other address is not acknowledged.
+    pub fn address(&self) -> u8 {
+        self.address
+    }
+
+    /// The simulated time in ms since power-on.
+    pub fn now_ms(&self) -> u64 {
+        self.world().now_us / 1000
+    }
+
+    /// The simulated time in µs since power-on.
+    pub fn now_us(&self) -> u64 {
+        self.world().now_us
+    }
+
+    /// Lets `ms` milliseconds of simulated time pass, the controller's main loop running at
+    /// every millisecond.
+    pub fn advance_ms(&self, ms: u64) {
+        self.world().advance_us(ms.saturating_mul(1000));
+    }
+
+    /// Runs `f` on the hull (the controller's state, the board's outputs and inputs).
+    pub fn with_hull<R>(&self, f: impl FnOnce(&mut Hull<SimBoard>) -> R) -> R {
+        f(&mut self.world().hull)
+    }
+
+    /// The board as it is now (a copy).
+    pub fn board(&self) -> SimBoard {
+        self.world().hull.hw().clone()
+    }
+
+    /// Changes the board's inputs (battery ADC, position, GPS).
+    pub fn with_board_mut<R>(&self, f: impl FnOnce(&mut SimBoard) -> R) -> R {
+        f(self.world().hull.hw_mut())
+    }
+
+    /// A millisecond clock on the simulated time, for `HullController::with_spacing`.
+    pub fn clock(&self) -> impl FnMut() -> u32 + Send + 'static {
+        let hull = self.clone();
+        move || hull.now_ms() as u32
+    }
+}
+
+impl ErrorType for VirtualHull {
+    type Error = ErrorKind;
+}
+
+impl I2c for VirtualHull {
+    fn transaction(&mut self, address: u8, ops: &mut [Operation<'_>]) -> Result<(), ErrorKind> {
+        let mut world = self.world();
+        if address != self.address {
+            // Only the address byte went out, and nobody answered.
+            world.advance_us(BYTE_US);
+            return Err(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address));
+        }
+        world.transaction(ops);
+        Ok(())
+    }
+}
+
+impl DelayNs for VirtualHull {
+    fn delay_ns(&mut self, ns: u32) {
+        self.world().advance_us(u64::from(ns).div_ceil(1000));
+    }
+}
