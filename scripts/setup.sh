@@ -9,8 +9,9 @@ say() { printf '\n== setup: %s\n' "$*"; }
 SUDO=""
 [ "$(id -u)" -eq 0 ] || SUDO="sudo"
 
-say "Debian packages (AVR linker and libc, simavr-ffi's build dependencies)"
-pkgs=(gcc-avr avr-libc binutils-avr libclang-dev libelf-dev zlib1g-dev libzstd-dev pkg-config)
+say "Debian packages (AVR linker and libc, simavr-ffi's build dependencies, the Pi's cross linker and qemu)"
+pkgs=(gcc-avr avr-libc binutils-avr libclang-dev libelf-dev zlib1g-dev libzstd-dev pkg-config
+      gcc-aarch64-linux-gnu libc6-dev-arm64-cross qemu-user)
 missing=()
 for p in "${pkgs[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then
@@ -20,6 +21,7 @@ fi
 
 say "Rust targets and components"
 rustup target add thumbv6m-none-eabi
+rustup target add aarch64-unknown-linux-gnu  # the `hull` CLI for a 64-bit Raspberry Pi OS
 rustup component add rustfmt clippy
 rustup component add rust-src --toolchain nightly
 

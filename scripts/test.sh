@@ -4,11 +4,12 @@
 #   bash scripts/test.sh            # everything
 #   bash scripts/test.sh core       # just the library: fmt, clippy, tests, no_std builds
 #   bash scripts/test.sh cli        # the `hull` command-line tool
+#   bash scripts/test.sh cross      # `hull` built for the Pi (aarch64), run under qemu
 #
-# Stages: core, cli, fuzz, boards. FUZZ_SECONDS (default 30) bounds each fuzz target's run.
+# Stages: core, cli, cross, fuzz, boards. FUZZ_SECONDS (default 30) bounds each fuzz target's run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-stages=("${@:-core cli fuzz boards}")
+stages=("${@:-core cli cross fuzz boards}")
 stages=(${stages[*]})
 FUZZ_SECONDS=${FUZZ_SECONDS:-30}
 
@@ -45,6 +46,18 @@ if want cli; then
   cargo clippy -p hull-cli --all-targets -- -D warnings
   cargo test -p hull-cli
   RUSTDOCFLAGS="-D warnings" cargo doc -p hull-cli --no-deps
+fi
+
+if want cross; then
+  say "hull CLI for the Pi: aarch64-unknown-linux-gnu (.cargo/config.toml: cross linker, qemu runner)"
+  cargo build --release -p hull-cli --target aarch64-unknown-linux-gnu
+  pi_hull=target/aarch64-unknown-linux-gnu/release/hull
+  qemu-aarch64 -L /usr/aarch64-linux-gnu "$pi_hull" --help >/dev/null
+  out=$(qemu-aarch64 -L /usr/aarch64-linux-gnu "$pi_hull" --virtual --json status)
+  echo "$out"
+  [ "$out" = '{"type":"status","raw":33,"flags":["CANNON_READY","BATTERY_RELAY"]}' ]
+  glibc=$(aarch64-linux-gnu-objdump -T "$pi_hull" | grep -o 'GLIBC_[0-9.]*' | sort -uV | tail -n1)
+  echo "hull for aarch64 needs $glibc or later"
 fi
 
 if want fuzz; then
