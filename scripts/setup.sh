@@ -25,6 +25,9 @@ rustup target add aarch64-unknown-linux-gnu  # the `hull` CLI for a 64-bit Raspb
 rustup component add rustfmt clippy
 rustup component add rust-src --toolchain nightly
 
+say "Python build and test tools (the hull-controller wheel: maturin, pytest)"
+python3 -m pip install --quiet --disable-pip-version-check maturin pytest
+
 say "cargo-fuzz"
 if ! cargo fuzz --version >/dev/null 2>&1; then
   cargo install cargo-fuzz --locked

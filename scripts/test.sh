@@ -5,11 +5,12 @@
 #   bash scripts/test.sh core       # just the library: fmt, clippy, tests, no_std builds
 #   bash scripts/test.sh cli        # the `hull` command-line tool
 #   bash scripts/test.sh cross      # `hull` built for the Pi (aarch64), run under qemu
+#   bash scripts/test.sh python     # the Python package: wheel, pytest over the virtual hull
 #
-# Stages: core, cli, cross, fuzz, boards. FUZZ_SECONDS (default 30) bounds each fuzz target's run.
+# Stages: core, cli, cross, python, fuzz, boards. FUZZ_SECONDS (default 30) bounds each fuzz target's run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-stages=("${@:-core cli cross fuzz boards}")
+stages=("${@:-core cli cross python fuzz boards}")
 stages=(${stages[*]})
 FUZZ_SECONDS=${FUZZ_SECONDS:-30}
 
@@ -58,6 +59,18 @@ if want cross; then
   [ "$out" = '{"type":"status","raw":33,"flags":["CANNON_READY","BATTERY_RELAY"]}' ]
   glibc=$(aarch64-linux-gnu-objdump -T "$pi_hull" | grep -o 'GLIBC_[0-9.]*' | sort -uV | tail -n1)
   echo "hull for aarch64 needs $glibc or later"
+fi
+
+if want python; then
+  say "Python package (python/): clippy, one abi3 wheel (maturin), pytest over the virtual hull"
+  cargo clippy -p hull-py --all-targets -- -D warnings
+  rm -rf target/python-wheel target/python-venv
+  maturin build --release --manifest-path python/Cargo.toml --out target/python-wheel
+  python3 -m venv --system-site-packages target/python-venv  # pytest from scripts/setup.sh
+  target/python-venv/bin/pip install --quiet --no-deps --force-reinstall target/python-wheel/*.whl
+  # Run outside python/ so that the installed wheel is imported, not the source folder.
+  # pytest exits 5 when it collects no test, which fails this stage too.
+  (cd python/tests && ../../target/python-venv/bin/python -m pytest -q -p no:cacheprovider .)
 fi
 
 if want fuzz; then

@@ -28,6 +28,11 @@ pub struct Failure {
     pub code: u8,
     /// The kind, as the JSON error object names it: `protocol`, `usage` or `bus`.
     pub kind: &'static str,
+    /// The cause within the kind, as the JSON error object names it: `refused` (the
+    /// controller answered, but not as asked: cannon not ready, E-stop latched), `pec`,
+    /// `not_ready`, `unsupported`, `unexpected_response`, `too_soon` (protocol); `usage`,
+    /// `invalid_input` (usage); `open`, `i2c`, `io` (bus).
+    pub cause: &'static str,
     /// What happened.
     pub message: String,
     /// What to check, when there is a likely cause.
@@ -40,6 +45,7 @@ impl Failure {
         Failure {
             code: EXIT_PROTOCOL,
             kind: "protocol",
+            cause: "refused",
             message: message.into(),
             hint: None,
         }
@@ -50,6 +56,7 @@ impl Failure {
         Failure {
             code: EXIT_USAGE,
             kind: "usage",
+            cause: "usage",
             message: message.into(),
             hint: None,
         }
@@ -60,9 +67,16 @@ impl Failure {
         Failure {
             code: EXIT_BUS,
             kind: "bus",
+            cause: "io",
             message: message.into(),
             hint: None,
         }
+    }
+
+    /// The same failure with another cause (see [`Failure::cause`]).
+    pub fn because(mut self, cause: &'static str) -> Failure {
+        self.cause = cause;
+        self
     }
 
     /// The same failure with a hint.
@@ -76,6 +90,7 @@ impl Failure {
         serde_json::json!({
             "type": "error",
             "kind": self.kind,
+            "cause": self.cause,
             "exit_code": self.code,
             "message": self.message,
             "hint": self.hint,
@@ -105,7 +120,7 @@ pub fn capability_names(c: Capabilities) -> String {
 
 /// The failure of opening the I2C device `path`, with the likely cause on a Raspberry Pi.
 pub fn open_failure(path: &str, e: &io::Error) -> Failure {
-    let f = Failure::bus(format!("cannot open {path}: {e}"));
+    let f = Failure::bus(format!("cannot open {path}: {e}")).because("open");
     match e.kind() {
         io::ErrorKind::NotFound => f.with_hint(
             "the I2C bus is not enabled: run `sudo raspi-config` → Interface Options → I2C \
@@ -148,7 +163,7 @@ pub fn driver_failure<E: embedded_hal::i2c::Error>(e: Error<E>, address: u8) -> 
     match e {
         Error::I2c(bus) => {
             let kind = bus.kind();
-            let f = Failure::bus(format!("I2C bus error: {kind} ({bus:?})"));
+            let f = Failure::bus(format!("I2C bus error: {kind} ({bus:?})")).because("i2c");
             match bus_hint(kind, address) {
                 Some(h) => f.with_hint(h),
                 None => f,
@@ -157,27 +172,34 @@ pub fn driver_failure<E: embedded_hal::i2c::Error>(e: Error<E>, address: u8) -> 
         Error::Pec { expected, received } => Failure::protocol(format!(
             "PEC mismatch on a response: expected {expected:#04x}, received {received:#04x}"
         ))
+        .because("pec")
         .with_hint(
             "noise on the bus, or a controller that sends no PEC (built without the \
              extensions): try without --pec",
         ),
-        Error::InvalidInputData => Failure::usage("argument out of range, nothing sent"),
+        Error::InvalidInputData => {
+            Failure::usage("argument out of range, nothing sent").because("invalid_input")
+        }
         Error::TooSoon { wait_ms } => Failure::protocol(format!(
             "command spacing: next transaction allowed in {wait_ms} ms"
-        )),
+        ))
+        .because("too_soon"),
         Error::NotReady => Failure::protocol(
             "no response with the query's code: the controller had not rendered it yet, or \
              does not know the query",
         )
+        .because("not_ready")
         .with_hint("try again; `hull version` tells whether it has the extensions"),
         Error::Unsupported(missing) => Failure::protocol(format!(
             "the controller lacks {} (its 0xF2 capabilities): nothing sent",
             capability_names(missing)
-        )),
+        ))
+        .because("unsupported"),
         Error::UnexpectedResponse => Failure::protocol(
             "the response does not fit the query (another master may have selected other \
              telemetry fields)",
-        ),
+        )
+        .because("unexpected_response"),
         other => Failure::protocol(other.to_string()),
     }
 }

@@ -132,7 +132,8 @@ impl<I: I2c, C: Clock, D: DelayNs> Session<I, C, D> {
             Some(v) => Ok(Some(v)),
             None => Err(Failure::protocol(format!(
                 "{what}: no answer to 0xF2, a plain v1 controller without the extensions"
-            ))),
+            ))
+            .because("unsupported")),
         }
     }
 
