@@ -29,7 +29,7 @@
 //!
 //! | line | meaning |
 //! |---|---|
-//! | `run_ms N` | advance the clock by N ms, calling `hull.tick(now)` every 1 ms |
+//! | `run_ms N` | advance the clock by N ms (at most 3600000, one hour, a line), calling `hull.tick(now)` every 1 ms |
 //! | `w B0 B1 …` | one write transaction: START, address+W, the bytes, STOP; `w` alone is an address-only probe |
 //! | `r N` | one read transaction of N bytes (1–255); prints `< b0 b1 …` |
 //! | `wr B0 … N` | write the bytes, repeated START, read N bytes, STOP; prints like `r` |
@@ -38,7 +38,7 @@
 //! | `set gps LAT LON ALT FIX SATS` | the GPS reports these in 0xE3's units: i16 0.01°, i16 0.01°, i16 m, fix 0–2, satellites |
 //! | `set clock_ms N` | set the simulated clock, e.g. just before the `u32` wrap |
 //! | `outputs` | prints `outputs left=S right=S rotate=S elevate=S laser=B ir=B cannon=B front=B rear=B relay=B` |
-//! | `pec on` / `pec off` | the master's SMBus PEC (PROTOCOL.md §5) from then on, off at the start: each `w` / `wr` write part gets its PEC byte appended, CRC(address+W, its bytes); each `r N` / `wr … N` reads N + 1 bytes, prints `< …` with the N, then `# pec ok` or `# pec BAD (expected xx, got yy)` |
+//! | `pec on` / `pec off` | the master's SMBus PEC (PROTOCOL.md §5) from then on, off at the start: each `w` / `wr` write part gets its PEC byte appended, CRC(address+W, its bytes); each `r N` / `wr … N` reads N + 1 bytes, prints `< …` with the N, then `# pec ok` or `# pec BAD (expected xx, got yy)`, or `# pec not checked (…)` when N is shorter than the response (the byte after the N is more of the response, not its PEC) |
 //! | `## text` | prints the line as it is (labels in expected-output files) |
 //!
 //! In `outputs`, S is the signed PWM duty (−255…255) the board was last driven at and B the
@@ -75,10 +75,12 @@
 //! ## Output and exit status
 //!
 //! Stdout holds only `< …` lines, `outputs …` lines and `#` lines (labels and `# pec …`), so a run can be diffed
-//! against an expected-output file (see `examples/scripts/*.expected`). A summary goes to
-//! stderr. The whole script is checked before it runs: a bad line is reported on stderr with
-//! its line number, and the exit status is 2 (also for bad usage); 1 if the script cannot be
-//! read.
+//! against an expected-output file (see `examples/scripts/*.expected`). Stderr gets a note for
+//! every frame the controller rejected, at its line (`# line 7 (w 99 01): rejected: unknown
+//! code 0x99 (error 1)`; the error number is the one 0xEF reports as its last error), and a
+//! summary at the end. The whole script is checked before it runs: a bad line is reported on
+//! stderr with its line number, and the exit status is 2 (also for bad usage); 1 if the script
+//! cannot be read. `--help` prints the usage.
 
 // Shared with tests/virtual_hull.rs, which use more of their API than `main` does.
 #[allow(dead_code)]
@@ -91,10 +93,24 @@ mod sim;
 use std::io::{self, BufWriter, Read, Write};
 use std::process::ExitCode;
 
+const USAGE: &str = "\
+usage: virtual_hull SCRIPT     play a bus script (`-`: stdin) on the simulated hull controller
+
+Each line of SCRIPT is one bus transaction or simulation step (`w B..`, `r N`, `wr B.. N`,
+`run_ms N`, `set battery_raw|position|gps|clock_ms ..`, `outputs`, `pec on|off`, `## label`);
+`#` starts a comment. Stdout: the bytes read back (`< ..`), `outputs ..` lines and labels, to
+diff against an expected-output file. Stderr: the frames the controller rejected, by line, and
+a summary. Exit status: 0 done, 1 the script cannot be read, 2 a bad line or bad usage.
+The script language: `cargo doc --example virtual_hull` or examples/virtual_hull.rs.";
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if matches!(args.as_slice(), [a] if a == "--help" || a == "-h") {
+        println!("{USAGE}");
+        return ExitCode::SUCCESS;
+    }
     let [path] = args.as_slice() else {
-        eprintln!("usage: virtual_hull SCRIPT   (a bus script; `-` for stdin)");
+        eprintln!("{USAGE}");
         return ExitCode::from(2);
     };
     let text = if path == "-" {
@@ -112,7 +128,7 @@ fn main() -> ExitCode {
     };
     let stdout = io::stdout();
     let mut out = BufWriter::new(stdout.lock());
-    let result = script::run(&text, &mut out);
+    let result = script::run_noting(&text, &mut out, &mut io::stderr());
     let flushed = out.flush();
     match result {
         Ok(sim) => {

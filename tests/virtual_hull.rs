@@ -542,3 +542,57 @@ fn pec_on_detects_a_corrupted_reply() {
         format!("< 21 {:02x}\n# pec ok\n", pec(&[common::ADDR_R, 0x21]))
     );
 }
+
+#[test]
+fn rejected_frames_are_noted_at_their_line() {
+    let mut out = Vec::new();
+    let mut notes = Vec::new();
+    let script = "w 20 96\nw 99 00\n  w 20 c9 # too fast\nw 20\nw 20 96 00\nwr 42 1\nw 30 01\n";
+    script::run_noting(script, &mut out, &mut notes).unwrap();
+    assert_eq!(
+        String::from_utf8(notes).unwrap(),
+        "# line 2 (w 99 00): rejected: unknown code 0x99 (error 1)\n\
+         # line 3 (w 20 c9): rejected: data out of range for 0x20 (error 3)\n\
+         # line 4 (w 20): rejected: wrong length for 0x20 (error 2)\n\
+         # line 5 (w 20 96 00): rejected: PEC mismatch on 0x20 (error 4)\n\
+         # line 6 (wr 42 1): rejected: unknown code 0x42 (error 1)\n"
+    );
+    // The notes go elsewhere: stdout is what it always was.
+    let mut plain = Vec::new();
+    run(script, &mut plain).unwrap();
+    assert_eq!(out, plain);
+    // Valid frames, PEC on or off, are not noted.
+    let mut notes = Vec::new();
+    script::run_noting(
+        "w 20 96\npec on\nw 30 01\nwr E0 5\n",
+        &mut Vec::new(),
+        &mut notes,
+    )
+    .unwrap();
+    assert!(notes.is_empty(), "{}", String::from_utf8_lossy(&notes));
+}
+
+#[test]
+fn run_ms_is_bounded() {
+    bad("w 20 96\nrun_ms 3600001", 2, "at most 3600000 ms");
+    bad("run_ms 4294967295", 1, "set clock_ms");
+    assert_eq!(
+        script::parse("run_ms 3600000").unwrap(),
+        [(1, script::Cmd::RunMs(3_600_000))]
+    );
+}
+
+#[test]
+fn a_pec_check_after_a_short_read_says_so() {
+    // 0xE0 is 5 bytes: reading 3 (and the byte after them as the PEC) stops 2 bytes short.
+    assert_eq!(
+        play("pec on\nwr E0 3"),
+        "< b1 04 00\n# pec not checked (the read ended 2 bytes before the end of the response and its PEC)\n"
+    );
+    assert_eq!(play("pec on\nwr E0 5"), "< b1 04 00 01 00\n# pec ok\n");
+    // One byte short: the byte in the PEC's place is the response's last.
+    assert!(play("pec on\nw E0\nr 4")
+        .ends_with("(the read ended 1 byte before the end of the response and its PEC)\n"));
+    // Without PEC a short read is just a short read.
+    assert_eq!(play("wr E0 3"), "< b1 04 00\n");
+}

@@ -75,6 +75,11 @@ impl Cmd {
 /// The longest read one line may ask for.
 pub const MAX_READ: usize = 255;
 
+/// The longest `run_ms` one line may ask for: one hour of simulated time (3.6 million main-loop
+/// passes, seconds of real time). A longer wait is several lines; a jump of the clock is `set
+/// clock_ms`.
+pub const MAX_RUN_MS: u32 = 3_600_000;
+
 fn hex_byte(tok: &str) -> Result<u8, String> {
     if (1..=2).contains(&tok.len()) && tok.bytes().all(|b| b.is_ascii_hexdigit()) {
         u8::from_str_radix(tok, 16).map_err(|e| e.to_string())
@@ -129,7 +134,14 @@ pub fn parse_line(line: &str) -> Result<Option<Cmd>, String> {
     let cmd = match op {
         "run_ms" => {
             arity(&args, 1, "run_ms N")?;
-            Cmd::RunMs(decimal(args[0], "duration")?)
+            let ms: u32 = decimal(args[0], "duration")?;
+            if ms > MAX_RUN_MS {
+                return Err(format!(
+                    "run_ms {ms}: at most {MAX_RUN_MS} ms (one hour of simulated time) a line; \
+                     split a longer wait into several lines, or jump the clock with `set clock_ms`"
+                ));
+            }
+            Cmd::RunMs(ms)
         }
         "w" => Cmd::Write(args.iter().map(|t| hex_byte(t)).collect::<Result<_, _>>()?),
         "r" => {
@@ -277,8 +289,23 @@ impl PecMode {
     /// the bytes asked for; while on, then a second line, `# pec ok` or `# pec BAD (expected
     /// xx, got yy)`.
     pub fn reply(self, written: Option<&[u8]>, got: &[u8]) -> String {
+        self.reply_after(written, got, 0)
+    }
+
+    /// [`PecMode::reply`] for a read that ended `short` bytes before the end of the response
+    /// and its PEC (0: it read them all): while on and `short` > 0, the last byte read is not
+    /// the PEC, so the second line is `# pec not checked (…)` instead of a verdict.
+    pub fn reply_after(self, written: Option<&[u8]>, got: &[u8], short: usize) -> String {
         if !self.on {
             return format_read(got);
+        }
+        if short > 0 && !got.is_empty() {
+            let data = &got[..got.len() - 1];
+            return format!(
+                "{}\n# pec not checked (the read ended {short} byte{} before the end of the response and its PEC)",
+                format_read(data),
+                if short == 1 { "" } else { "s" }
+            );
         }
         match got.split_last() {
             None => "<\n# pec BAD (nothing read)".to_string(),
@@ -319,6 +346,10 @@ pub struct Sim {
     now: u32,
     booted: bool,
     pec: PecMode,
+    /// Frames the controller rejected since the last [`Sim::take_rejections`].
+    rejections: Vec<String>,
+    /// Bytes of the last read's response and PEC that it did not read.
+    short: usize,
 }
 
 impl Default for Sim {
@@ -342,6 +373,8 @@ impl Sim {
             now: 0,
             booted: false,
             pec: PecMode::default(),
+            rejections: Vec::new(),
+            short: 0,
         }
     }
 
@@ -407,14 +440,52 @@ impl Sim {
         self.hull.bus(now, event)
     }
 
+    /// What the controller said of the frames it rejected since the last call, one line
+    /// each: `rejected: unknown code 0x99 (error 1)`, `rejected: wrong length for 0x20 (error
+    /// 2)`, `rejected: data out of range for 0x20 (error 3)`, `rejected: PEC mismatch on 0x20
+    /// (error 4)`; the error number is the code 0xEF reports as its last error.
+    pub fn take_rejections(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.rejections)
+    }
+
+    /// Bytes of the last read's response (and, with `ext`, its PEC byte) that it did not read:
+    /// 0 when it read them all.
+    pub fn last_read_short(&self) -> usize {
+        self.short
+    }
+
+    fn rejected(&self) -> [u16; 4] {
+        self.hull.controller().counters().rejected
+    }
+
+    /// Notes every rejection counted since `before`, for a frame starting with `code`.
+    fn note_rejections(&mut self, before: [u16; 4], code: Option<u8>) {
+        let after = self.rejected();
+        let code = code.map_or("(none)".to_string(), |c| format!("{c:#04x}"));
+        for (i, (a, b)) in after.iter().zip(before).enumerate() {
+            for _ in 0..a.wrapping_sub(b) {
+                let what = match i {
+                    0 => format!("unknown code {code}"),
+                    1 => format!("wrong length for {code}"),
+                    2 => format!("data out of range for {code}"),
+                    _ => format!("PEC mismatch on {code}"),
+                };
+                self.rejections
+                    .push(format!("rejected: {what} (error {})", i + 1));
+            }
+        }
+    }
+
     /// One write transaction.
     pub fn write(&mut self, bytes: &[u8]) {
         self.boot();
+        let before = self.rejected();
         self.bus(BusEvent::Start(Direction::Write));
         for &b in bytes {
             self.bus(BusEvent::Write(b));
         }
         self.bus(BusEvent::Stop);
+        self.note_rejections(before, bytes.first().copied());
     }
 
     fn read_bytes(&mut self, n: usize) -> Vec<u8> {
@@ -422,6 +493,7 @@ impl Sim {
         let out = (0..n)
             .map(|_| self.bus(BusEvent::Read).unwrap_or(0))
             .collect();
+        self.short = self.hull.target().read_remaining();
         self.bus(BusEvent::Stop);
         out
     }
@@ -435,11 +507,14 @@ impl Sim {
     /// Write, repeated START, read `n` bytes, STOP.
     pub fn write_read(&mut self, bytes: &[u8], n: usize) -> Vec<u8> {
         self.boot();
+        let before = self.rejected();
         self.bus(BusEvent::Start(Direction::Write));
         for &b in bytes {
             self.bus(BusEvent::Write(b));
         }
-        self.read_bytes(n)
+        let out = self.read_bytes(n);
+        self.note_rejections(before, bytes.first().copied());
+        out
     }
 
     /// Runs one command, printing what it prints to `out`.
@@ -453,12 +528,14 @@ impl Sim {
             Cmd::Write(bytes) => self.write(&self.pec.frame(bytes)),
             Cmd::Read(n) => {
                 let got = self.read(self.pec.read_len(*n));
-                writeln!(out, "{}", self.pec.reply(None, &got))?;
+                let reply = self.pec.reply_after(None, &got, self.short);
+                writeln!(out, "{reply}")?;
             }
             Cmd::WriteRead(bytes, n) => {
                 let written = self.pec.frame(bytes);
                 let got = self.write_read(&written, self.pec.read_len(*n));
-                writeln!(out, "{}", self.pec.reply(Some(&written), &got))?;
+                let reply = self.pec.reply_after(Some(&written), &got, self.short);
+                writeln!(out, "{reply}")?;
             }
             Cmd::BatteryRaw(n) => self.board_mut().battery_raw = *n,
             Cmd::Position(x, y) => self.board_mut().position = Some(Position { x: *x, y: *y }),
@@ -483,13 +560,33 @@ pub fn format_read(bytes: &[u8]) -> String {
 /// Parses `script` and plays it on a fresh [`Sim`], writing to `out`. Returns the simulation
 /// for inspection. A bad line is an error before anything runs.
 pub fn run(script: &str, out: &mut impl Write) -> Result<Sim, ScriptError> {
+    run_noting(script, out, &mut io::sink())
+}
+
+/// [`run`], writing a note to `notes` for every frame the controller rejected, at its line:
+/// `# line 7 (w 99 01): rejected: unknown code 0x99 (error 1)` (see [`Sim::take_rejections`]).
+pub fn run_noting(
+    script: &str,
+    out: &mut impl Write,
+    notes: &mut dyn Write,
+) -> Result<Sim, ScriptError> {
     let cmds = parse(script)?;
+    let lines: Vec<&str> = script.lines().collect();
     let mut sim = Sim::new();
     for (line, cmd) in &cmds {
-        sim.exec(cmd, out).map_err(|e| ScriptError {
+        let failed = |e: io::Error| ScriptError {
             line: *line,
             msg: format!("cannot write output: {e}"),
-        })?;
+        };
+        sim.exec(cmd, out).map_err(failed)?;
+        let text = lines
+            .get(line - 1)
+            .map_or("", |l| l.split('#').next().unwrap_or("").trim());
+        for r in sim.take_rejections() {
+            // What was printed before comes first on a terminal too.
+            out.flush().map_err(failed)?;
+            writeln!(notes, "# line {line} ({text}): {r}").map_err(failed)?;
+        }
     }
     sim.boot();
     Ok(sim)
