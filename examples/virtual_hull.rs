@@ -11,6 +11,13 @@
 //! ```
 //!
 //! (`-` reads the script from stdin.) No wiring: everything is simulated.
+//! `--plot FILE.svg` also draws the run over script time: each motor's signed duty, each
+//! switched output, the battery reading, E-stop and the ERROR bit, one row each (hand-written
+//! SVG, viewable in any browser):
+//!
+//! ```text
+//! cargo run --example virtual_hull -- --plot spec_arduino.svg examples/scripts/spec_arduino.hull
+//! ```
 //!
 //! Shipped scripts, each commented with the answers PROTOCOL.md implies and paired with a
 //! hand-written `.expected` file that `tests/virtual_hull.rs` compares against:
@@ -94,7 +101,9 @@ use std::io::{self, BufWriter, Read, Write};
 use std::process::ExitCode;
 
 const USAGE: &str = "\
-usage: virtual_hull SCRIPT     play a bus script (`-`: stdin) on the simulated hull controller
+usage: virtual_hull [--plot FILE.svg] SCRIPT
+       play a bus script (`-`: stdin) on the simulated hull controller; --plot draws the run
+       over time (motors, outputs, battery, E-stop, ERROR bit) as an SVG picture
 
 Each line of SCRIPT is one bus transaction or simulation step (`w B..`, `r N`, `wr B.. N`,
 `run_ms N`, `set battery_raw|position|gps|clock_ms ..`, `outputs`, `pec on|off`, `## label`);
@@ -109,9 +118,13 @@ fn main() -> ExitCode {
         println!("{USAGE}");
         return ExitCode::SUCCESS;
     }
-    let [path] = args.as_slice() else {
-        eprintln!("{USAGE}");
-        return ExitCode::from(2);
+    let (plot, path) = match args.as_slice() {
+        [path] => (None, path),
+        [flag, file, path] if flag == "--plot" => (Some(file), path),
+        _ => {
+            eprintln!("{USAGE}");
+            return ExitCode::from(2);
+        }
     };
     let text = if path == "-" {
         let mut s = String::new();
@@ -128,13 +141,27 @@ fn main() -> ExitCode {
     };
     let stdout = io::stdout();
     let mut out = BufWriter::new(stdout.lock());
-    let result = script::run_noting(&text, &mut out, &mut io::stderr());
+    let mut sim = script::Sim::new();
+    if plot.is_some() {
+        sim.record();
+    }
+    let result = script::run_with(sim, &text, &mut out, &mut io::stderr());
     let flushed = out.flush();
     match result {
         Ok(sim) => {
             if let Err(e) = flushed {
                 eprintln!("virtual_hull: cannot write output: {e}");
                 return ExitCode::from(1);
+            }
+            if let Some(file) = plot {
+                let title = format!("virtual_hull {path}");
+                if let Err(e) = std::fs::write(
+                    file,
+                    script::plot_svg(&title, sim.samples(), sim.elapsed_ms()),
+                ) {
+                    eprintln!("virtual_hull: cannot write {file}: {e}");
+                    return ExitCode::from(1);
+                }
             }
             let c = sim.hull().controller().counters();
             eprintln!(

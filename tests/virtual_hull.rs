@@ -596,3 +596,94 @@ fn a_pec_check_after_a_short_read_says_so() {
     // Without PEC a short read is just a short read.
     assert_eq!(play("wr E0 3"), "< b1 04 00\n");
 }
+
+/// Plays `script` recording, returning the simulation.
+fn recorded(script: &str) -> Sim {
+    let mut sim = Sim::new();
+    sim.record();
+    script::run_with(sim, script, &mut Vec::new(), &mut std::io::sink()).unwrap()
+}
+
+#[test]
+fn a_recorded_run_keeps_one_sample_per_change() {
+    // Idle for 10 s: the state changes only at the battery's first readings, so a handful of
+    // samples, not ten thousand.
+    let sim = recorded("run_ms 10000");
+    assert!(sim.samples().len() < 10, "{}", sim.samples().len());
+    assert_eq!(sim.samples()[0].t, 0);
+    // A 100 ms cannon pulse at t=50: on from 50, off from 150.
+    let sim = recorded("run_ms 50\nw 32 64\nrun_ms 200");
+    let cannon: Vec<(u64, bool)> = sim
+        .samples()
+        .windows(2)
+        .filter(|w| w[0].levels[2] != w[1].levels[2])
+        .map(|w| (w[1].t, w[1].levels[2]))
+        .collect();
+    assert_eq!(cannon, [(50, true), (150, false)]);
+    // Every sample differs from the one before.
+    let sim = recorded("w 20 c8\nrun_ms 500\nw ff 00\nrun_ms 100\nw ff 01\nrun_ms 100");
+    for w in sim.samples().windows(2) {
+        assert!(w[0].t <= w[1].t);
+        assert_ne!(
+            script::Sample { t: 0, ..w[0] },
+            script::Sample { t: 0, ..w[1] }
+        );
+    }
+    let estop: Vec<u64> = sim
+        .samples()
+        .windows(2)
+        .filter(|w| w[0].estop != w[1].estop)
+        .map(|w| w[1].t)
+        .collect();
+    assert_eq!(estop, [500, 600]);
+}
+
+#[test]
+fn the_plot_draws_every_row() {
+    let sim = recorded("w 40 02\nw 32 64\nw 20 c8\nrun_ms 1900");
+    let svg = script::plot_svg("a <test> & more", sim.samples(), sim.elapsed_ms());
+    assert!(svg.starts_with("<svg xmlns=\"http://www.w3.org/2000/svg\""));
+    assert!(svg.trim_end().ends_with("</svg>"));
+    assert!(svg.contains("a &lt;test&gt; &amp; more (1900 ms)"));
+    for label in [
+        "left track",
+        "right track",
+        "turret rotate",
+        "turret elevate",
+        "laser",
+        ">IR<",
+        "cannon",
+        "front lights",
+        "rear lights",
+        "relay",
+        "battery 12.01 V",
+        "E-stop",
+        "ERROR bit",
+    ] {
+        assert!(svg.contains(label), "{label}");
+    }
+    // Blinking 500/500 over 1.9 s: two bars for the front lights; one for the cannon's
+    // pulse, one for the relay: four bars.
+    assert_eq!(svg.matches("fill=\"#d9480f\"").count(), 4, "{svg}");
+    // Time ticks at 0, 200, ..., 1800.
+    assert!(svg.contains(">1800</text>") && svg.contains(">200</text>"));
+    assert!(!svg.contains(">2000</text>"));
+}
+
+#[test]
+fn the_shipped_plot_is_current() {
+    let name = "ext_link_loss";
+    let text = std::fs::read_to_string(scripts_dir().join(format!("{name}.hull"))).unwrap();
+    let sim = recorded(&text);
+    let svg = script::plot_svg(
+        &format!("virtual_hull examples/scripts/{name}.hull"),
+        sim.samples(),
+        sim.elapsed_ms(),
+    );
+    let shipped = std::fs::read_to_string(scripts_dir().join(format!("{name}.svg"))).unwrap();
+    assert!(
+        svg == shipped,
+        "examples/scripts/{name}.svg is stale: regenerate it with \
+         `cargo run --example virtual_hull -- --plot examples/scripts/{name}.svg examples/scripts/{name}.hull`"
+    );
+}
