@@ -65,7 +65,7 @@ if want python; then
   say "Python package (python/): clippy, one abi3 wheel (maturin), pytest over the virtual hull"
   cargo clippy -p hull-py --all-targets -- -D warnings
   rm -rf target/python-wheel target/python-venv
-  maturin build --release --manifest-path python/Cargo.toml --out target/python-wheel
+  python3 -m maturin build --release --manifest-path python/Cargo.toml --out target/python-wheel
   python3 -m venv --system-site-packages target/python-venv  # pytest from scripts/setup.sh
   target/python-venv/bin/pip install --quiet --no-deps --force-reinstall target/python-wheel/*.whl
   # Run outside python/ so that the installed wheel is imported, not the source folder.
