@@ -543,3 +543,148 @@ fn pec_on_detects_a_corrupted_reply() {
         format!("< 21 {:02x}\n# pec ok\n", pec(&[common::ADDR_R, 0x21]))
     );
 }
+
+#[test]
+fn rejected_frames_are_noted_at_their_line() {
+    let mut out = Vec::new();
+    let mut notes = Vec::new();
+    let script = "w 20 96\nw 99 00\n  w 20 c9 # too fast\nw 20\nw 20 96 00\nwr 42 1\nw 30 01\n";
+    script::run_noting(script, &mut out, &mut notes).unwrap();
+    assert_eq!(
+        String::from_utf8(notes).unwrap(),
+        "# line 2 (w 99 00): rejected: unknown code 0x99 (error 1)\n\
+         # line 3 (w 20 c9): rejected: data out of range for 0x20 (error 3)\n\
+         # line 4 (w 20): rejected: wrong length for 0x20 (error 2)\n\
+         # line 5 (w 20 96 00): rejected: PEC mismatch on 0x20 (error 4)\n\
+         # line 6 (wr 42 1): rejected: unknown code 0x42 (error 1)\n"
+    );
+    // The notes go elsewhere: stdout is what it always was.
+    let mut plain = Vec::new();
+    run(script, &mut plain).unwrap();
+    assert_eq!(out, plain);
+    // Valid frames, PEC on or off, are not noted.
+    let mut notes = Vec::new();
+    script::run_noting(
+        "w 20 96\npec on\nw 30 01\nwr E0 5\n",
+        &mut Vec::new(),
+        &mut notes,
+    )
+    .unwrap();
+    assert!(notes.is_empty(), "{}", String::from_utf8_lossy(&notes));
+}
+
+#[test]
+fn run_ms_is_bounded() {
+    bad("w 20 96\nrun_ms 3600001", 2, "at most 3600000 ms");
+    bad("run_ms 4294967295", 1, "set clock_ms");
+    assert_eq!(
+        script::parse("run_ms 3600000").unwrap(),
+        [(1, script::Cmd::RunMs(3_600_000))]
+    );
+}
+
+#[test]
+fn a_pec_check_after_a_short_read_says_so() {
+    // 0xE0 is 5 bytes: reading 3 (and the byte after them as the PEC) stops 2 bytes short.
+    assert_eq!(
+        play("pec on\nwr E0 3"),
+        "< b1 04 00\n# pec not checked (the read ended 2 bytes before the end of the response and its PEC)\n"
+    );
+    assert_eq!(play("pec on\nwr E0 5"), "< b1 04 00 01 00\n# pec ok\n");
+    // One byte short: the byte in the PEC's place is the response's last.
+    assert!(play("pec on\nw E0\nr 4")
+        .ends_with("(the read ended 1 byte before the end of the response and its PEC)\n"));
+    // Without PEC a short read is just a short read.
+    assert_eq!(play("wr E0 3"), "< b1 04 00\n");
+}
+
+/// Plays `script` recording, returning the simulation.
+fn recorded(script: &str) -> Sim {
+    let mut sim = Sim::new();
+    sim.record();
+    script::run_with(sim, script, &mut Vec::new(), &mut std::io::sink()).unwrap()
+}
+
+#[test]
+fn a_recorded_run_keeps_one_sample_per_change() {
+    // Idle for 10 s: the state changes only at the battery's first readings, so a handful of
+    // samples, not ten thousand.
+    let sim = recorded("run_ms 10000");
+    assert!(sim.samples().len() < 10, "{}", sim.samples().len());
+    assert_eq!(sim.samples()[0].t, 0);
+    // A 100 ms cannon pulse at t=50: on from 50, off from 150.
+    let sim = recorded("run_ms 50\nw 32 64\nrun_ms 200");
+    let cannon: Vec<(u64, bool)> = sim
+        .samples()
+        .windows(2)
+        .filter(|w| w[0].levels[2] != w[1].levels[2])
+        .map(|w| (w[1].t, w[1].levels[2]))
+        .collect();
+    assert_eq!(cannon, [(50, true), (150, false)]);
+    // Every sample differs from the one before.
+    let sim = recorded("w 20 c8\nrun_ms 500\nw ff 00\nrun_ms 100\nw ff 01\nrun_ms 100");
+    for w in sim.samples().windows(2) {
+        assert!(w[0].t <= w[1].t);
+        assert_ne!(
+            script::Sample { t: 0, ..w[0] },
+            script::Sample { t: 0, ..w[1] }
+        );
+    }
+    let estop: Vec<u64> = sim
+        .samples()
+        .windows(2)
+        .filter(|w| w[0].estop != w[1].estop)
+        .map(|w| w[1].t)
+        .collect();
+    assert_eq!(estop, [500, 600]);
+}
+
+#[test]
+fn the_plot_draws_every_row() {
+    let sim = recorded("w 40 02\nw 32 64\nw 20 c8\nrun_ms 1900");
+    let svg = script::plot_svg("a <test> & more", sim.samples(), sim.elapsed_ms());
+    assert!(svg.starts_with("<svg xmlns=\"http://www.w3.org/2000/svg\""));
+    assert!(svg.trim_end().ends_with("</svg>"));
+    assert!(svg.contains("a &lt;test&gt; &amp; more (1900 ms)"));
+    for label in [
+        "left track",
+        "right track",
+        "turret rotate",
+        "turret elevate",
+        "laser",
+        ">IR<",
+        "cannon",
+        "front lights",
+        "rear lights",
+        "relay",
+        "battery 12.01 V",
+        "E-stop",
+        "ERROR bit",
+    ] {
+        assert!(svg.contains(label), "{label}");
+    }
+    // Blinking 500/500 over 1.9 s: two bars for the front lights; one for the cannon's
+    // pulse, one for the relay: four bars.
+    assert_eq!(svg.matches("fill=\"#d9480f\"").count(), 4, "{svg}");
+    // Time ticks at 0, 200, ..., 1800.
+    assert!(svg.contains(">1800</text>") && svg.contains(">200</text>"));
+    assert!(!svg.contains(">2000</text>"));
+}
+
+#[test]
+fn the_shipped_plot_is_current() {
+    let name = "ext_link_loss";
+    let text = std::fs::read_to_string(scripts_dir().join(format!("{name}.hull"))).unwrap();
+    let sim = recorded(&text);
+    let svg = script::plot_svg(
+        &format!("virtual_hull examples/scripts/{name}.hull"),
+        sim.samples(),
+        sim.elapsed_ms(),
+    );
+    let shipped = std::fs::read_to_string(scripts_dir().join(format!("{name}.svg"))).unwrap();
+    assert!(
+        svg == shipped,
+        "examples/scripts/{name}.svg is stale: regenerate it with \
+         `cargo run --example virtual_hull -- --plot examples/scripts/{name}.svg examples/scripts/{name}.hull`"
+    );
+}
