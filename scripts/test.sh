@@ -106,9 +106,9 @@ if want boards; then
   (cd examples/simavr-harness && cargo +stable fmt -- --check \
      && cargo +stable clippy --release --all-targets -- -D warnings)
   say "ATmega328P firmware: build, emulation suite in simavr, budget report"
-  # The v1 build fails CI on any budget it exceeds (flash, RAM, the interrupt average, the
-  # stretch, the E-stop latency, no core::fmt); the `ext` build on every budget but flash,
-  # which it does not meet (issue 4).
+  # The v1 build fails CI on any budget it exceeds (flash, RAM, the interrupt average and the
+  # stretch on spaced and on back-to-back traffic, no write of a burst refused, the E-stop
+  # latency, no core::fmt); the `ext` build on those it is held to (see avr-report.sh).
   # Its stdout (the report's tables) is kept for the check below.
   AVR_BUDGET_GATE=${AVR_BUDGET_GATE:-1} bash scripts/avr-report.sh | tee target/perf/avr-report.txt
   say "docs/performance.md and README.md hold the figures the reports just printed"

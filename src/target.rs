@@ -331,7 +331,7 @@ const fn next_slot(at: u8) -> u8 {
 /// 1. the last rejected one (a one-byte write that is not a query or the read pointer, or an
 ///    `0xFF` write with bad data or a bad PEC), so its error is latched;
 /// 2. the last one-byte query (its response is selected at once, as always; the controller
-///    hears of it too);
+///    hears of it too, with the extensions: it renders an extension query's response);
 /// 3. `FF 00`, if an E-stop was among them;
 /// 4. `FF 01`, if a resume came after the last E-stop among them (a resume before an E-stop
 ///    has no effect that lasts).
@@ -339,15 +339,16 @@ const fn next_slot(at: u8) -> u8 {
 /// Until they have all been taken the queue counts as full, so no later write overtakes them.
 ///
 /// Kept as four entries, one per kind in that order, each laid out as a queue slot (the bytes,
-/// then the length; 0: empty).
-type Overflow = [[u8; SLOT]; 4];
+/// then the length; 0: empty), flat (8-bit offsets: cheap on AVR).
+type Overflow = [u8; 4 * SLOT];
 
-/// [`Overflow`]'s entries.
+/// The offsets of [`Overflow`]'s entries.
 mod kind {
-    pub const REJECT: usize = 0;
-    pub const SELECT: usize = 1;
-    pub const ESTOP: usize = 2;
-    pub const RESUME: usize = 3;
+    use super::SLOT;
+    pub const REJECT: u8 = 0;
+    pub const SELECT: u8 = SLOT as u8;
+    pub const ESTOP: u8 = 2 * SLOT as u8;
+    pub const RESUME: u8 = 3 * SLOT as u8;
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -418,6 +419,9 @@ pub struct Target {
     overflow: Overflow,
     /// Entries of `overflow` in use: while any is, the queue counts as full.
     overflowed: u8,
+    /// The queue takes no more frames: its slots are in use, or `overflowed` is not 0. Kept up
+    /// to date where either changes, so the byte interrupt reads one flag.
+    full: bool,
     /// The open write so far is what an E-stop begins with (`FF`, and with PEC framing
     /// `FF 00`): its next byte is taken even with the queue full.
     estop_prefix: bool,
@@ -465,8 +469,9 @@ impl Target {
             ],
             estop: 0,
             refuse: false,
-            overflow: [[0; SLOT]; 4],
+            overflow: [0; 4 * SLOT],
             overflowed: 0,
+            full: false,
             estop_prefix: false,
             sealed: false,
         }
@@ -707,27 +712,25 @@ impl Target {
             if PEC {
                 self.write_pec = self.write_pec.update(b);
             }
-            // Whether the next byte is taken (docs/protocol.md §1, §3): with room in the queue,
-            // always; with the queue full, only as far as an E-stop needs.
-            let ff = u8::from(Code::EmergencyStop);
-            let prefix = if len == 0 {
-                b == ff
-            } else {
-                PEC && len == 1 && b == 0 && self.estop_prefix
-            };
-            // Only PEC framing reads it back (protocol v1: an E-stop is two bytes).
-            if PEC {
-                self.estop_prefix = prefix;
+            // Whether the next byte is taken (docs/protocol.md §1, §3): with room in the
+            // queue, always (`refuse` stays as `begin_write` left it); with the queue full,
+            // only as far as an E-stop needs. A queue that has room during a write keeps it to
+            // the write's end (only closing a write fills it), so one that is full now was full
+            // at every byte before: the prefix is followed from the first byte on.
+            if self.full {
+                let ff = u8::from(Code::EmergencyStop);
+                let prefix = if len == 0 {
+                    b == ff
+                } else {
+                    PEC && len == 1 && b == 0 && self.estop_prefix
+                };
+                // Only PEC framing reads it back (protocol v1: an E-stop is two bytes).
+                if PEC {
+                    self.estop_prefix = prefix;
+                }
+                self.refuse = !prefix;
             }
-            self.refuse = !prefix && self.full();
         }
-    }
-
-    /// The queue takes no more frames: its slots are in use, or some of what closed while it
-    /// was full is still to come out ([`Overflow`]).
-    #[inline(always)]
-    fn full(&self) -> bool {
-        (self.queue_len as usize) >= QUEUE || self.overflowed != 0
     }
 
     /// The board NACKed the open write's next byte, as [`Target::acks_next`] asked: the write
@@ -893,7 +896,7 @@ impl Target {
         // The frame was received into the ring's free slot: queuing it is storing its length
         // and moving the tail on.
         let tail = self.queue_tail;
-        let full = self.full();
+        let full = self.full;
         let Some(slot) = self
             .queue
             .get_mut(tail as usize..)
@@ -919,18 +922,20 @@ impl Target {
         }
         if !full {
             self.queue_tail = next_slot(tail);
-            self.queue_len += 1;
+            let n = self.queue_len + 1;
+            self.queue_len = n;
+            self.full = n as usize >= QUEUE;
         } else {
             // The queue is full: only what `write` let through got here, all of it
             // acknowledged. Nothing acknowledged is lost.
-            self.overflow_write(estop, query.is_some());
+            self.overflow_write();
         }
     }
 
     /// Keeps a write that closed while the queue was full ([`Overflow`]). Not inlined: it runs
     /// only then.
     #[inline(never)]
-    fn overflow_write(&mut self, estop: bool, query: bool) {
+    fn overflow_write(&mut self) {
         // The write, as it was received into the free slot.
         let Some(&image) = self
             .queue
@@ -940,31 +945,49 @@ impl Target {
             return;
         };
         let (first, second, len) = (image[0], image[1], image[SLOT - 1]);
-        let k = if estop {
-            // A resume before it has no effect that lasts.
-            self.drop_overflow(kind::RESUME);
-            kind::ESTOP
-        } else if first == u8::from(Code::EmergencyStop) && len == 2 && second == 1 {
-            kind::RESUME
-        } else if len == 1 && first == 0 {
-            // The read pointer: nothing to do.
-            return;
-        } else if len == 1 && query {
+        // As `close_write` judged it (this runs rarely: computed again, not passed).
+        let k = if first == u8::from(Code::EmergencyStop) && len >= 2 {
+            let pec_right = PEC && len == 3 && (cfg!(fuzzing) || self.write_pec.value() == 0);
+            if second == 0 && (len == 2 || pec_right) {
+                // A resume before it has no effect that lasts.
+                self.drop_overflow(kind::RESUME);
+                kind::ESTOP
+            } else if second == 1 && len == 2 {
+                kind::RESUME
+            } else {
+                kind::REJECT
+            }
+        } else if len == 1 && (first == 0 || Query::accepted(first).is_some()) {
+            // The read pointer does nothing; a query's response is selected already, and only
+            // an extension query's needs the controller (protocol v1's controller does nothing
+            // with a query write).
+            if first == 0 || !PEC {
+                return;
+            }
             kind::SELECT
         } else {
             kind::REJECT
         };
-        if let Some(e) = self.overflow.get_mut(k) {
-            if e[SLOT - 1] == 0 {
+        if let Some(e) = self.overflow_entry(k) {
+            let was = e[SLOT - 1];
+            *e = image;
+            if was == 0 {
                 self.overflowed += 1;
             }
-            *e = image;
         }
     }
 
-    /// Empties entry `k` of the overflow.
-    fn drop_overflow(&mut self, k: usize) {
-        if let Some(e) = self.overflow.get_mut(k) {
+    /// The overflow's entry at offset `k`.
+    #[inline(always)]
+    fn overflow_entry(&mut self, k: u8) -> Option<&mut [u8; SLOT]> {
+        self.overflow
+            .get_mut(k as usize..)
+            .and_then(|o| o.first_chunk_mut::<SLOT>())
+    }
+
+    /// Empties the overflow's entry at offset `k`.
+    fn drop_overflow(&mut self, k: u8) {
+        if let Some(e) = self.overflow_entry(k) {
             if e[SLOT - 1] != 0 {
                 e[SLOT - 1] = 0;
                 self.overflowed -= 1;
@@ -972,32 +995,26 @@ impl Target {
         }
     }
 
-    /// Queues the first entry of the overflow into the empty queue, as the write that closed;
-    /// false when the overflow is empty.
-    #[inline(never)]
-    fn replay_overflow(&mut self) -> bool {
+    /// The offset of the overflow's first entry in use, if any.
+    #[inline(always)]
+    fn overflow_first(&self) -> Option<u8> {
         if self.overflowed == 0 {
-            return false;
+            return None;
         }
-        let tail = self.queue_tail;
-        for e in self.overflow.iter_mut() {
-            if e[SLOT - 1] == 0 {
-                continue;
-            }
-            if let Some(slot) = self
-                .queue
-                .get_mut(tail as usize..)
-                .and_then(|q| q.first_chunk_mut::<SLOT>())
-            {
-                *slot = *e;
-            }
-            e[SLOT - 1] = 0;
-            self.overflowed -= 1;
-            self.queue_tail = next_slot(tail);
-            self.queue_len = 1;
-            return true;
-        }
-        false
+        let used = |k: u8| {
+            self.overflow
+                .get(k as usize + SLOT - 1)
+                .is_some_and(|&n| n != 0)
+        };
+        Some(if used(kind::REJECT) {
+            kind::REJECT
+        } else if used(kind::SELECT) {
+            kind::SELECT
+        } else if used(kind::ESTOP) {
+            kind::ESTOP
+        } else {
+            kind::RESUME
+        })
     }
 
     /// The read's side effects (a status read seen, the sequence advanced). One copy, called,
@@ -1061,29 +1078,35 @@ impl Target {
     /// The next frame for the main loop, oldest first; after the queued ones, those that closed
     /// while the queue was full (see [`Overflow`]).
     pub fn take_frame(&mut self) -> Option<RawFrame> {
-        if self.queue_len == 0 && !self.replay_overflow() {
-            return None;
-        }
-        // Byte by byte: on AVR a `memcpy` call costs more than the copy, and this runs with
-        // interrupts off.
+        // From the queue's oldest slot, or, the queue empty, from the overflow's first entry
+        // (then emptied): one copy of the slot into the frame, byte by byte (on AVR a `memcpy`
+        // call costs more than the copy, and this runs with interrupts off).
+        let from_queue = self.queue_len != 0;
         let h = self.queue_head;
-        let f = self
-            .queue
-            .get(h as usize..)
-            .and_then(|q| q.first_chunk::<SLOT>())
-            .map(|slot| {
-                let mut bytes = [0; MAX_FRAME];
-                for (d, s) in bytes.iter_mut().zip(slot.iter().take(RawFrame::KEPT)) {
-                    *d = *s;
-                }
-                RawFrame {
-                    bytes,
-                    len: slot[SLOT - 1],
-                }
-            });
-        self.queue_head = next_slot(h);
-        self.queue_len -= 1;
-        f
+        let slot = if from_queue {
+            self.queue
+                .get_mut(h as usize..)
+                .and_then(|q| q.first_chunk_mut::<SLOT>())
+        } else {
+            let k = self.overflow_first()?;
+            self.overflow_entry(k)
+        }?;
+        // The kept bytes one by one, spelled out: a loop or an iterator here compiled to a
+        // loop through the stack on AVR.
+        const _: () = assert!(MAX_FRAME == 4);
+        let at = |i: usize| if i < RawFrame::KEPT { slot[i] } else { 0 };
+        let bytes = [at(0), at(1), at(2), at(3)];
+        let len = slot[SLOT - 1];
+        if from_queue {
+            self.queue_head = next_slot(h);
+            self.queue_len -= 1;
+        } else {
+            slot[SLOT - 1] = 0;
+            self.overflowed -= 1;
+        }
+        // Room now, unless the overflow still holds some (it comes out first).
+        self.full = self.overflowed != 0;
+        Some(RawFrame { bytes, len })
     }
 
     /// What reads did since the last call.
@@ -1525,7 +1548,12 @@ mod tests {
         write(&mut t, &[0x30, 1]);
         assert_eq!(t.take_notes().refused, 1, "no write overtakes the overflow");
         let mut want: Vec<Vec<u8>> = (1..QUEUE as u8).map(|i| vec![0x20, i]).collect();
-        want.extend([vec![0xFF, 5], vec![0xE1], vec![0xFF, 0], vec![0xFF, 1]]);
+        want.push(vec![0xFF, 5]);
+        if PEC {
+            // Protocol v1's controller does nothing with a query write: not handed over.
+            want.push(vec![0xE1]);
+        }
+        want.extend([vec![0xFF, 0], vec![0xFF, 1]]);
         assert_eq!(take_all(&mut t), want);
         // Then writes are taken again.
         write(&mut t, &[0x30, 1]);
@@ -1550,7 +1578,13 @@ mod tests {
                 write(&mut t, w);
             }
             let got = take_all(&mut t);
-            assert_eq!(got[QUEUE..], *want, "{writes:02x?}");
+            // Protocol v1's controller does nothing with a query write: not handed over.
+            let want: Vec<&[u8]> = want
+                .iter()
+                .copied()
+                .filter(|w| PEC || Query::accepted(w[0]).is_none())
+                .collect();
+            assert_eq!(got[QUEUE..], want, "{writes:02x?}");
             assert_eq!(t.take_notes().refused, 0);
         }
     }

@@ -114,8 +114,10 @@ impl BatteryMonitor {
         self.pending = false;
         let cv = config.adc_scale.centivolts(raw);
         self.push(cv, config.battery_window);
+        // `+ 1` staying at 255, in the form that is half the code of `saturating_add` on AVR.
+        let run = self.low_run;
         self.low_run = if cv < config.cutoff_cv {
-            self.low_run.saturating_add(1)
+            run.wrapping_add((run != u8::MAX) as u8)
         } else {
             0
         };

@@ -169,7 +169,7 @@ hull_atmega328p::twi_slave_interrupt!(
         received: [r1, r18, r26, r27],
         sent: [r1, r26, r27],
         read_done: [r1, r26, r27, r30, r31],
-        stop: [r0, r1, r18, r19, r20, r21, r22, r26, r27, r30, r31],
+        stop: [r1, r18, r19, r20, r21, r26, r27, r30, r31],
     }
 );
 #[cfg(feature = "ext")]
@@ -180,7 +180,7 @@ hull_atmega328p::twi_slave_interrupt!(
         received: [r1, r18, r19, r20, r26, r27],
         sent: [r1, r18, r19, r20, r26, r27],
         read_done: [r1, r18, r26, r27, r30, r31],
-        stop: [r0, r1, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31],
+        stop: [r1, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31],
     }
 );
 

@@ -10,6 +10,9 @@
 //! what only the extensions have (PEC on writes and reads, as smbus2 with `bus.pec = 1` and the
 //! crate's driver send it; 16-bit commands; the extension queries, plain and combined).
 //! `AVR_BUDGET_ALLOW=isr,...` lets those budgets be exceeded without exit 1 (still printed).
+//! The back-to-back rows (bursts of eight writes and reads with no gap, at phases around the
+//! motor tick and the battery pass) have keys of their own: `b2b-isr`, `b2b-stretch`,
+//! `refused` (a write of such a burst refused).
 //! `REPORT_EVERY_TX=1` also prints every transaction measured (stderr): its average, then TWI
 //! status:cycles per interrupt.
 //!
@@ -36,7 +39,22 @@ const ESTOP_BUDGET_US: f64 = 1000.0;
 const HW_RESPONSE: u64 = 4;
 const MS: u64 = F_CPU as u64 / 1000;
 
+/// Back-to-back traffic (PROTOCOL.md §1): bursts as a teleop master sends them, each START
+/// right after the last STOP, at phases around the motor tick and the battery pass.
+struct BackToBack {
+    /// TWI ISR cycles per interrupt, averaged over a transaction: the worst transaction.
+    isr_avg_worst: f64,
+    stretch_max: u64,
+    stretch_status: u8,
+    stretch_pc: u32,
+    /// Writes the firmware refused (NACKed): none may be.
+    refused: usize,
+    transactions: usize,
+    worst_tx: String,
+}
+
 struct Speed {
+    b2b: BackToBack,
     isr_avg_worst: f64,
     isr_avg_all: f64,
     isr_max: u64,
@@ -235,7 +253,9 @@ fn measure(elf: &std::path::Path, scl: u32, ext: bool) -> Speed {
             break;
         }
     }
+    let b2b = back_to_back(&mut h, ext);
     Speed {
+        b2b,
         isr_avg_worst: per_tx.iter().cloned().fold(0.0, f64::max),
         isr_avg_all: all_cycles as f64 / all_n.max(1) as f64,
         isr_max,
@@ -246,6 +266,140 @@ fn measure(elf: &std::path::Path, scl: u32, ext: bool) -> Speed {
         transactions: per_tx.len(),
         worst_tx: worst_tx.1,
     }
+}
+
+/// Phases of the back-to-back bursts around the motor tick, and around the battery pass.
+const B2B_TICK_PHASES: u64 = 48;
+const B2B_BATTERY_PHASES: u64 = 8;
+/// A main-loop pass longer than this is the motor tick's (every motor running).
+const LONG_PASS: u64 = 5_000;
+
+/// Runs until a main-loop pass longer than [`LONG_PASS`] ends; the cycle it began.
+fn long_pass_start(h: &mut Hull) -> u64 {
+    let end = h.avr.cycles() + 100 * MS;
+    let mut began = h.avr.cycles();
+    while let Some(now) = h.next_pass(8, end).unwrap() {
+        if now - began > LONG_PASS {
+            return began;
+        }
+        began = now;
+    }
+    panic!("no main-loop pass longer than {LONG_PASS} cycles in 100 ms");
+}
+
+/// The back-to-back measurement: with every motor running, a burst (eight writes, a combined
+/// status read, a combined 0xEF read; with `ext` the writes carry their PEC and an extension
+/// query is written and read back) sent with each START right after the last STOP (eight
+/// writes: none may be refused, docs/protocol.md §1), at
+/// [`B2B_TICK_PHASES`] phases from a burst's length before the motor tick to 0.6 ms into it,
+/// and at [`B2B_BATTERY_PHASES`] around the battery pass.
+fn back_to_back(h: &mut Hull, ext: bool) -> BackToBack {
+    let with_pec = |bytes: &[u8]| PecMode { on: ext }.frame(bytes);
+    let mut burst: Vec<(Vec<u8>, usize)> = [
+        [0x20u8, 190],
+        [0x21, 140],
+        [0x10, 10],
+        [0x11, 190],
+        [0x40, 1],
+        [0x30, 1],
+        [0x41, 2],
+        [0x31, 0],
+    ]
+    .iter()
+    .map(|w| (with_pec(w), 0))
+    .collect();
+    burst.push((vec![0xF0], 1));
+    burst.push((vec![0xEF], 16));
+    if ext {
+        // An extension query written and read back at once (its response may not be rendered
+        // yet: a master retries; here only the bus is measured).
+        burst.push((vec![0xF4], Query::Options.response_len()));
+    }
+    for cmd in [[0xFF, 1], [0x20, 190], [0x21, 140], [0x10, 10], [0x11, 190]] {
+        h.write(&with_pec(&cmd)).unwrap();
+        h.settle(2).unwrap();
+    }
+    h.avr.run_cycles(300 * MS).unwrap();
+    h.settle(2).unwrap();
+    let mut out = BackToBack {
+        isr_avg_worst: 0.0,
+        stretch_max: 0,
+        stretch_status: 0,
+        stretch_pc: 0,
+        refused: 0,
+        transactions: 0,
+        worst_tx: String::new(),
+    };
+    let send = |h: &mut Hull, out: &mut BackToBack| {
+        h.avr.take_isr_runs();
+        h.avr.take_stretches();
+        let mut spans = Vec::new();
+        for (w, n) in &burst {
+            let t0 = h.avr.cycles();
+            let r = match (w.is_empty(), *n) {
+                (_, 0) => h.write(w).map(|_| ()),
+                (true, n) => h.read(n).map(|_| ()),
+                (false, n) => h.write_read(w, n).map(|_| ()),
+            };
+            if let Err(e) = r {
+                out.refused += 1;
+                eprintln!("back-to-back {w:02x?}/{n}: {e:?}");
+            }
+            spans.push((t0, h.avr.cycles(), w.clone(), *n));
+        }
+        h.avr.finish_isrs(10_000).unwrap();
+        let runs: Vec<_> = h
+            .avr
+            .take_isr_runs()
+            .into_iter()
+            .filter(|r| r.vector == TWI_VECTOR)
+            .collect();
+        for (t0, t1, w, n) in spans {
+            let mine: Vec<(u8, u64)> = runs
+                .iter()
+                .filter(|r| r.enter >= t0 && r.enter < t1)
+                .map(|r| (r.twsr, r.cycles() + HW_RESPONSE))
+                .collect();
+            if mine.is_empty() {
+                continue;
+            }
+            out.transactions += 1;
+            let avg = mine.iter().map(|r| r.1).sum::<u64>() as f64 / mine.len() as f64;
+            if avg > out.isr_avg_worst {
+                let per: Vec<String> = mine.iter().map(|(s, c)| format!("{s:02X}:{c}")).collect();
+                out.isr_avg_worst = avg;
+                out.worst_tx = format!("{w:02X?}/{n}: {}", per.join(" "));
+            }
+        }
+        for st in h.avr.take_stretches() {
+            let c = st.cycles() + HW_RESPONSE;
+            if c > out.stretch_max {
+                (out.stretch_max, out.stretch_status, out.stretch_pc) = (c, st.status, st.set_pc);
+            }
+        }
+        h.settle(2).unwrap();
+    };
+    // The burst's length on the bus.
+    let t0 = h.avr.cycles();
+    send(h, &mut out);
+    let len = h.avr.cycles() - t0;
+    let window = len + 600 * MS / 1000;
+    for p in 0..B2B_TICK_PHASES {
+        let start = long_pass_start(h) + 20 * MS - len + p * window / B2B_TICK_PHASES;
+        h.avr
+            .run_cycles(start.saturating_sub(h.avr.cycles()))
+            .unwrap();
+        send(h, &mut out);
+    }
+    for p in 0..B2B_BATTERY_PHASES {
+        let ms = (h.clock_cycles() / MS / 2000 + 1) * 2000;
+        let start = h.ms_cycle(ms) - len + p * window / B2B_BATTERY_PHASES;
+        h.avr
+            .run_cycles(start.saturating_sub(h.avr.cycles()))
+            .unwrap();
+        send(h, &mut out);
+    }
+    out
 }
 
 fn main() {
@@ -373,6 +527,43 @@ fn main() {
         "| transactions measured | | {} | {} | |",
         a.transactions, b.transactions
     );
+    let (ab, bb) = (&a.b2b, &b.b2b);
+    let bi_ok = check(
+        "b2b-isr",
+        ab.isr_avg_worst <= ISR_BUDGET && bb.isr_avg_worst <= ISR_BUDGET,
+        format!(
+            "back to back: TWI ISR average per transaction {:.1} / {:.1} cycles > {ISR_BUDGET}",
+            ab.isr_avg_worst, bb.isr_avg_worst
+        ),
+    );
+    println!(
+        "| back to back: TWI ISR cycles per interrupt, averaged over a transaction (worst transaction) | ≤ {ISR_BUDGET} | {:.1} | {:.1} | {bi_ok} |",
+        ab.isr_avg_worst, bb.isr_avg_worst
+    );
+    let bs_ok = check(
+        "b2b-stretch",
+        ab.stretch_max <= STRETCH_BUDGET && bb.stretch_max <= STRETCH_BUDGET,
+        format!(
+            "back to back: max SCL stretch {} (status 0x{:02X}) / {} (status 0x{:02X}) cycles > {STRETCH_BUDGET}",
+            ab.stretch_max, ab.stretch_status, bb.stretch_max, bb.stretch_status
+        ),
+    );
+    println!(
+        "| back to back: max SCL stretch, cycles (TWI status) | ≤ {STRETCH_BUDGET} | {} (0x{:02X}) | {} (0x{:02X}) | {bs_ok} |",
+        ab.stretch_max, ab.stretch_status, bb.stretch_max, bb.stretch_status
+    );
+    let br_ok = check(
+        "refused",
+        ab.refused == 0 && bb.refused == 0,
+        format!(
+            "back to back: {} / {} transactions refused",
+            ab.refused, bb.refused
+        ),
+    );
+    println!(
+        "| back to back: transactions refused (bursts of 8 writes and reads, {} phases) | none | {} of {} | {} of {} | {br_ok} |",
+        B2B_TICK_PHASES + B2B_BATTERY_PHASES, ab.refused, ab.transactions, bb.refused, bb.transactions
+    );
     println!(
         "| core::fmt symbols linked | none | {} | | {} |",
         fmt_syms.len(),
@@ -397,7 +588,12 @@ fn main() {
         "Worst transaction (TWI status:cycles per interrupt): 100 kHz {}; 400 kHz {}.",
         a.worst_tx, b.worst_tx
     );
-    // AVR_BUDGET_ALLOW: budgets (flash, ram, isr, stretch, estop, fmt; comma-separated) that
+    println!(
+        "Back to back: the longest stretches began at pc 0x{:04x} / 0x{:04x}; worst transaction 100 kHz {}; 400 kHz {}.",
+        ab.stretch_pc, bb.stretch_pc, ab.worst_tx, bb.worst_tx
+    );
+    // AVR_BUDGET_ALLOW: budgets (flash, ram, isr, stretch, b2b-isr, b2b-stretch, refused,
+    // estop, device, fmt; comma-separated) that
     // may be exceeded without failing, for a budget still being worked on; every other one
     // fails the report.
     let allow = std::env::var("AVR_BUDGET_ALLOW").unwrap_or_default();
