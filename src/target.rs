@@ -12,6 +12,13 @@
 //! a read's side effects on what later reads see: the 0xEF sequence number and the clearing of
 //! the latched error bit (docs/protocol.md §4, §8), and tells the main loop about them.
 //!
+//! Nothing the target acknowledges is lost (docs/protocol.md §1): it holds [`QUEUE`] frames,
+//! and while they are all in use it asks the board to refuse the next data byte of a write
+//! ([`Target::acks_next`]; the board NACKs it and reports it with [`Target::refused`]), so the
+//! master's write fails and can be sent again. What it cannot refuse (a write's first byte,
+//! and what an E-stop needs) it takes and hands over after the queued frames. `FF 00` is never
+//! refused, and [`Target::take_estop`] flags it at once.
+//!
 //! # Guarantees
 //!
 //! No method panics on any sequence of events; every index is bounds-checked by `get`.
@@ -1076,7 +1083,7 @@ impl Target {
     }
 
     /// The next frame for the main loop, oldest first; after the queued ones, those that closed
-    /// while the queue was full (see [`Overflow`]).
+    /// while the queue was full, with the effect docs/protocol.md §1 describes.
     pub fn take_frame(&mut self) -> Option<RawFrame> {
         // From the queue's oldest slot, or, the queue empty, from the overflow's first entry
         // (then emptied): one copy of the slot into the frame, byte by byte (on AVR a `memcpy`
