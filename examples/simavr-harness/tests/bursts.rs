@@ -86,6 +86,15 @@ fn long_pass_start(h: &mut Hull) -> u64 {
     panic!("no main-loop pass longer than {LONG_PASS} cycles in 100 ms");
 }
 
+/// 0xF3, the counters (ext): written, then read once the main loop has rendered it.
+fn counters(h: &mut Hull) -> Vec<u8> {
+    w(h, &[0xF3]);
+    let c = h.read(27).unwrap();
+    h.settle(2).unwrap();
+    assert_eq!(c[0], 0xF3, "{c:02x?}");
+    c
+}
+
 /// Sends `writes` back to back (each START follows the last STOP at the bus's pace); the
 /// result of each.
 fn burst(h: &mut Hull, writes: &[Vec<u8>]) -> Vec<Result<(), I2cError>> {
@@ -185,6 +194,19 @@ fn bursts_then_estop_at_every_phase_of_the_motor_tick() {
                 "{build}, {scl} Hz: bursts of 3-8 + FF 00 at {PHASES} phases: worst STOP -> \
                  every duty 0 {worst} cycles"
             );
+            if build == "ext" {
+                // 0xF3: no write refused, none rejected (bytes 7-14), over every burst.
+                let c = counters(&mut h);
+                assert_eq!(
+                    u16::from_le_bytes([c[23], c[24]]),
+                    0,
+                    "{build}, {scl} Hz: {c:02x?}"
+                );
+                assert!(
+                    c[7..15].iter().all(|&b| b == 0),
+                    "{build}, {scl} Hz: {c:02x?}"
+                );
+            }
         }
     }
 }
@@ -344,11 +366,7 @@ fn a_burst_longer_than_the_queue_is_refused_not_lost() {
             );
             if build == "ext" {
                 // 0xF3: writes refused (bytes 23-24), four.
-                // An extension query: written, then read once the main loop has rendered it.
-                w(&mut h, &[0xF3]);
-                let c = h.read(27).unwrap();
-                h.settle(2).unwrap();
-                assert_eq!(c[0], 0xF3, "{what}: {c:02x?}");
+                let c = counters(&mut h);
                 assert_eq!(
                     u16::from_le_bytes([c[23], c[24]]),
                     4,
