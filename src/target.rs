@@ -328,9 +328,10 @@ const fn next_slot(at: u8) -> u8 {
 /// The writes that closed while the queue was full, kept so that nothing acknowledged is lost
 /// (docs/protocol.md §1).
 ///
-/// With the queue full the target refuses every further data byte of a write ([`Target::acks_next`]),
-/// but it cannot refuse a write's first byte, which says whether the write is an E-stop, nor
-/// the data byte of an `0xFF` write, which says whether it is `FF 00`. So what can still close
+/// With the queue full the target refuses every further data byte of a write
+/// ([`Target::acks_next`]), but it cannot refuse a write's first byte, which says whether the
+/// write is an E-stop, nor the data byte of an `0xFF` write, which says whether it is
+/// `FF 00`. So what can still close
 /// is a write of one byte, or an `0xFF` write (`FF d`, or `FF 00 pec` with PEC framing). Each
 /// is kept here, in a form that does not grow, and handed to the main loop after the queued
 /// frames ([`Target::take_frame`]) as the frames that have the same effect, in this order:
@@ -1072,11 +1073,12 @@ impl Target {
     /// its PEC right (a wrong PEC, a longer frame or `FF 01` is not flagged). Clears the flag.
     ///
     /// For an interrupt-driven board, to cut the motors in the interrupt itself instead of
-    /// waiting for the main loop (docs/protocol.md §3 gives the E-stop 1 ms). The frame reaches the
-    /// controller as usual ([`Target::take_frame`], also when it closed with the queue full),
-    /// and the controller latches the E-stop from it. Until [`Target::take_frame`] has returned
-    /// `None` (every frame before and including it handled), the board should hold its motors
-    /// at duty 0 against the controller's earlier state (see the ATmega328P firmware).
+    /// waiting for the main loop (docs/protocol.md §3 gives the E-stop 1 ms). The frame reaches
+    /// the controller as usual ([`Target::take_frame`], also when it closed with the queue
+    /// full), and the controller latches the E-stop from it. Until [`Target::take_frame`] has
+    /// returned `None` (every frame before and including it handled), the board should hold
+    /// its motors at duty 0 against the controller's earlier state (see the ATmega328P
+    /// firmware).
     #[inline]
     pub fn take_estop(&mut self) -> bool {
         core::mem::take(&mut self.estop) != 0
@@ -1497,8 +1499,8 @@ mod tests {
         core::iter::from_fn(|| t.take_frame().map(|f| f.kept().to_vec())).collect()
     }
 
-    /// docs/protocol.md §1, §3: `FF 00` is never refused and always acts, whatever the queue holds:
-    /// flagged at once, and handled after the frames queued before it.
+    /// docs/protocol.md §1, §3: `FF 00` is never refused and always acts, whatever the queue
+    /// holds: flagged at once, and handled after the frames queued before it.
     #[test]
     fn with_the_queue_full_an_estop_is_never_refused() {
         let mut t = full();
@@ -1543,7 +1545,8 @@ mod tests {
         write(&mut t, &[0xFF, 0]);
         write(&mut t, &[0xFF, 1]); // resume after the E-stop
         write(&mut t, &[0xFF, 5]); // out of range: to be rejected
-                                   // Refused: more than the code byte of any other write, and the PEC of a resume.
+
+        // Refused: more than the code byte of any other write, and the PEC of a resume.
         write(&mut t, &[0x20, 0x80]);
         write(&mut t, &[0xFF, 1, 0x12]);
         write(&mut t, &[0xFF, 0, 1, 2]);

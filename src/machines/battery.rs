@@ -387,9 +387,9 @@ mod tests {
         );
     }
 
-    /// docs/protocol.md §3: a sustained drop below the cut-off trips the fault within 10 s, whatever
-    /// the voltage before, at every phase of the drop against the 2000 ms check, polled every
-    /// millisecond; the moment is the one the rule in the module docs names.
+    /// docs/protocol.md §3: a sustained drop below the cut-off trips the fault within 10 s,
+    /// whatever the voltage before, at every phase of the drop against the 2000 ms check,
+    /// polled every millisecond; the moment is the one the rule in the module docs names.
     #[test]
     fn a_sustained_drop_trips_within_10_s_to_the_millisecond() {
         let c = cfg();

@@ -45,8 +45,9 @@
 //!
 //! # Budget
 //!
-//! ACKs (TWEA = 1) but for a data byte the handler refuses with [`nack_next`]; no general call. Registers the front end uses before it releases
-//! SCL: r24, r25, SREG (kept in GPIOR0–GPIOR2, not on the stack).
+//! ACKs (TWEA = 1) but for a data byte the handler refuses with [`nack_next`]; no general call.
+//! Registers the front end uses before it releases SCL: r24, r25, SREG (kept in GPIOR0–GPIOR2,
+//! not on the stack).
 
 use core::ptr::{read_volatile, write_volatile};
 

@@ -1,5 +1,5 @@
-//! Traffic as a teleop master sends it (docs/protocol.md §1, §3): bursts of writes back to back at
-//! the bus's own pace, at every phase of the main loop, in both firmware builds and at 100 and
+//! Traffic as a teleop master sends it (docs/protocol.md §1, §3): bursts of writes back to back
+//! at the bus's own pace, at every phase of the main loop, in both firmware builds and at 100 and
 //! 400 kHz. Nothing the firmware acknowledges is lost, an acknowledged `FF 00` always acts, and
 //! a write it cannot take is refused on the bus (a data byte NACKed), never acknowledged and
 //! dropped.
