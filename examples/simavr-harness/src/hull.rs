@@ -13,6 +13,9 @@ pub const ADDR: u8 = 0x08;
 pub const DEFAULT_BATTERY_RAW: u16 = 443;
 /// CPU clock of the Nano.
 pub const F_CPU: u32 = 16_000_000;
+/// A main-loop pass longer than this, in cycles, is the motor tick's when every motor runs
+/// (those take 7,500–9,800 cycles, every other pass at most about 2,200 in the v1 build).
+pub const LONG_PASS: u64 = 5_000;
 
 /// `$var` if set, else `rel` under the firmware crate (`examples/atmega328p`).
 fn elf_path(var: &str, rel: &str) -> PathBuf {
@@ -139,6 +142,44 @@ impl Hull {
             }
         }
         Ok(None)
+    }
+
+    /// Runs until a main-loop pass longer than [`LONG_PASS`] cycles ends (the motor tick's,
+    /// with every motor running); returns the cycle that pass began. The next motor tick
+    /// begins 20 ms after it.
+    pub fn motor_tick_start(&mut self) -> Result<u64, I2cError> {
+        let end = self.avr.cycles() + 100 * F_CPU as u64 / 1000;
+        let mut began = self.avr.cycles();
+        while let Some(now) = self.next_pass(8, end)? {
+            if now - began > LONG_PASS {
+                return Ok(began);
+            }
+            began = now;
+        }
+        Err(I2cError::CpuState(-3))
+    }
+
+    /// From cycle `stop` (an `FF 00`'s STOP) until `until`: the cycles until every motor duty
+    /// read 0, or an error that says what went wrong (never 0, or a duty back after 0).
+    pub fn duties_zero_after(&mut self, stop: u64, until: u64) -> Result<u64, String> {
+        let mut zero_at = None;
+        while self.avr.cycles() < until {
+            self.avr.run_cycles(16).map_err(|e| format!("{e:?}"))?;
+            let d = self.outputs().duty;
+            match zero_at {
+                None if d == [0; 4] => zero_at = Some(self.avr.cycles()),
+                Some(z) if d != [0; 4] => {
+                    return Err(format!(
+                        "a motor restarted {} cycles after the STOP: {d:?}",
+                        self.avr.cycles() - z
+                    ))
+                }
+                _ => {}
+            }
+        }
+        zero_at
+            .map(|z| z - stop)
+            .ok_or_else(|| "the motors never stopped".to_string())
     }
 
     /// Runs until the main loop has started `n` more passes (so with `n = 2`, a whole pass ran

@@ -21,8 +21,6 @@ const STATUS_ESTOP: u8 = 0x80;
 const QUEUE: usize = 8;
 /// `FF 00`'s STOP to every motor output 0, in cycles: 100 µs.
 const ESTOP_BUDGET: u64 = 100 * MS / 1000;
-/// A main-loop pass longer than this is the motor tick's (every motor running).
-const LONG_PASS: u64 = 5_000;
 
 fn lock() -> std::sync::MutexGuard<'static, ()> {
     ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
@@ -72,20 +70,6 @@ fn motors_running(h: &mut Hull, what: &str) {
     }
 }
 
-/// Runs until a main-loop pass longer than [`LONG_PASS`] cycles ends; returns the cycle it
-/// began (the motor tick's).
-fn long_pass_start(h: &mut Hull) -> u64 {
-    let end = h.avr.cycles() + 100 * MS;
-    let mut began = h.avr.cycles();
-    while let Some(now) = h.next_pass(8, end).unwrap() {
-        if now - began > LONG_PASS {
-            return began;
-        }
-        began = now;
-    }
-    panic!("no main-loop pass longer than {LONG_PASS} cycles in 100 ms");
-}
-
 /// 0xF3, the counters (ext): written, then read once the main loop has rendered it.
 fn counters(h: &mut Hull) -> Vec<u8> {
     w(h, &[0xF3]);
@@ -132,22 +116,9 @@ fn check_estop(
     for (i, r) in results.iter().enumerate() {
         assert!(r.is_ok(), "{what}: write {i} of the burst refused: {r:?}");
     }
-    let mut zero_at = None;
-    while h.avr.cycles() < stop + 2 * MS {
-        h.avr.run_cycles(16).unwrap();
-        let d = h.outputs().duty;
-        match zero_at {
-            None if d == [0; 4] => zero_at = Some(h.avr.cycles()),
-            Some(z) => assert_eq!(
-                d,
-                [0; 4],
-                "{what}: a motor restarted {} cycles after the STOP",
-                h.avr.cycles() - z
-            ),
-            None => {}
-        }
-    }
-    let lat = zero_at.unwrap_or_else(|| panic!("{what}: the motors never stopped")) - stop;
+    let lat = h
+        .duties_zero_after(stop, stop + 2 * MS)
+        .unwrap_or_else(|e| panic!("{what}: {e}"));
     assert!(lat <= budget, "{what}: every duty 0 after {lat} cycles");
     h.settle(2).unwrap();
     let st = status(h);
@@ -181,7 +152,7 @@ fn bursts_then_estop_at_every_phase_of_the_motor_tick() {
                 for p in 0..PHASES {
                     let what = format!("{build}, {scl} Hz, K = {k}, phase {p}");
                     motors_running(&mut h, &what);
-                    let start = long_pass_start(&mut h) + 20 * MS - len + p * window / PHASES;
+                    let start = h.motor_tick_start().unwrap() + 20 * MS - len + p * window / PHASES;
                     h.avr
                         .run_cycles(start.saturating_sub(h.avr.cycles()))
                         .unwrap();
@@ -261,7 +232,7 @@ fn every_write_of_a_burst_acts() {
             let len = burst_cycles(&mut h, &writes);
             for p in 0..24u64 {
                 let what = format!("{build}, {scl} Hz, phase {p}");
-                let start = long_pass_start(&mut h) + 20 * MS - len + p * len / 16;
+                let start = h.motor_tick_start().unwrap() + 20 * MS - len + p * len / 16;
                 h.avr
                     .run_cycles(start.saturating_sub(h.avr.cycles()))
                     .unwrap();

@@ -174,22 +174,6 @@ fn estop_zeroes_every_duty_within_1_ms() {
 const ESTOP_PHASES: u64 = 48;
 const ESTOP_STEP: u64 = 700;
 const ESTOP_FROM: u64 = 1600 * MS / 1000;
-/// A main-loop pass longer than this is the motor tick's (measured with every motor running:
-/// the motor tick's passes take 7,500–9,800 cycles, every other pass at most about 2,200).
-const LONG_PASS: u64 = 5_000;
-
-/// Runs until a main-loop pass longer than [`LONG_PASS`] cycles ends; returns the cycle it began.
-fn long_pass_start(h: &mut Hull) -> u64 {
-    let end = h.avr.cycles() + 100 * MS;
-    let mut began = h.avr.cycles();
-    while let Some(now) = h.next_pass(8, end).unwrap() {
-        if now - began > LONG_PASS {
-            return began;
-        }
-        began = now;
-    }
-    panic!("no main-loop pass longer than {LONG_PASS} cycles in 100 ms");
-}
 
 /// The worst case of the E-stop deadline, not one sample: with every motor running, `FF 00`'s
 /// STOP lands at [`ESTOP_PHASES`] phases around the start of the longest main-loop pass; from
@@ -222,26 +206,13 @@ fn estop_worst_case_over_main_loop_phases_within_1_ms() {
                 waited += 1;
             }
             // the next motor tick begins 20 ms after this one
-            let at = long_pass_start(&mut h) + 20 * MS - ESTOP_FROM + k * ESTOP_STEP;
+            let at = h.motor_tick_start().unwrap() + 20 * MS - ESTOP_FROM + k * ESTOP_STEP;
             h.avr.run_cycles(at - write_len - h.avr.cycles()).unwrap();
             h.write(&[0xFF, 0x00]).unwrap();
             let stop = h.avr.cycles();
-            let mut zero_at = None;
-            while h.avr.cycles() < stop + 3 * MS {
-                h.avr.run_cycles(16).unwrap();
-                let d = h.outputs().duty;
-                match zero_at {
-                    None if d == [0; 4] => zero_at = Some(h.avr.cycles()),
-                    Some(z) => assert_eq!(
-                        d,
-                        [0; 4],
-                        "{scl}, phase {k}: a motor restarted {} cycles after the STOP",
-                        h.avr.cycles() - z
-                    ),
-                    None => {}
-                }
-            }
-            let lat = zero_at.expect("duties reach 0") - stop;
+            let lat = h
+                .duties_zero_after(stop, stop + 3 * MS)
+                .unwrap_or_else(|e| panic!("{scl}, phase {k}: {e}"));
             worst = worst.max((lat, k));
             h.settle(2).unwrap();
             let st = wr(&mut h, &[0xF0], 1)[0];

@@ -271,21 +271,6 @@ fn measure(elf: &std::path::Path, scl: u32, ext: bool) -> Speed {
 /// Phases of the back-to-back bursts around the motor tick, and around the battery pass.
 const B2B_TICK_PHASES: u64 = 48;
 const B2B_BATTERY_PHASES: u64 = 8;
-/// A main-loop pass longer than this is the motor tick's (every motor running).
-const LONG_PASS: u64 = 5_000;
-
-/// Runs until a main-loop pass longer than [`LONG_PASS`] ends; the cycle it began.
-fn long_pass_start(h: &mut Hull) -> u64 {
-    let end = h.avr.cycles() + 100 * MS;
-    let mut began = h.avr.cycles();
-    while let Some(now) = h.next_pass(8, end).unwrap() {
-        if now - began > LONG_PASS {
-            return began;
-        }
-        began = now;
-    }
-    panic!("no main-loop pass longer than {LONG_PASS} cycles in 100 ms");
-}
 
 /// The back-to-back measurement: with every motor running, a burst (eight writes, a combined
 /// status read, a combined 0xEF read; with `ext` the writes carry their PEC and an extension
@@ -385,7 +370,7 @@ fn back_to_back(h: &mut Hull, ext: bool) -> BackToBack {
     let len = h.avr.cycles() - t0;
     let window = len + 600 * MS / 1000;
     for p in 0..B2B_TICK_PHASES {
-        let start = long_pass_start(h) + 20 * MS - len + p * window / B2B_TICK_PHASES;
+        let start = h.motor_tick_start().unwrap() + 20 * MS - len + p * window / B2B_TICK_PHASES;
         h.avr
             .run_cycles(start.saturating_sub(h.avr.cycles()))
             .unwrap();
