@@ -27,7 +27,8 @@ pub struct Config {
     /// Samples in the battery moving average, 1…=[`Config::MAX_BATTERY_WINDOW`]
     /// (PROTOCOL.md §8: 10).
     pub battery_window: u8,
-    /// ADC to centivolts (spec §6.2: Vref 5 V, R1 100 kΩ, R2 22 kΩ).
+    /// ADC to centivolts: the ADC's resolution and reference and the battery divider (spec
+    /// §6.2: 10 bits, Vref 5 V, R1 100 kΩ, R2 22 kΩ; see [`AdcScale::with_resolution`]).
     pub adc_scale: AdcScale,
     /// Voltage fault below this, in cV (PROTOCOL.md §3: 6.0 V).
     pub cutoff_cv: u16,

@@ -350,21 +350,30 @@ pub(crate) const fn duty_of(speed: Percent, multiplier: u32, divisor: u32) -> Du
     }
 }
 
-/// A 10-bit ADC reading, 0…=1023.
+/// An ADC reading: 0…=1023 from a 10-bit ADC ([`AdcRaw::new`]), or up to 4095 from an ADC
+/// of up to 12 bits ([`AdcRaw::with_bits`], [`AdcScale::reading`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct AdcRaw(u16);
 
 impl AdcRaw {
-    /// The full-scale reading.
+    /// The full-scale reading of a 10-bit ADC (spec §6.2).
     pub const MAX: u16 = 1023;
 
-    /// `Some` when within 0…=1023.
+    /// The widest ADC a reading may come from, in bits.
+    pub const MAX_BITS: u8 = 12;
+
+    /// A 10-bit reading: `Some` when within 0…=1023.
     pub const fn new(raw: u16) -> Option<AdcRaw> {
-        if raw <= Self::MAX {
-            Some(AdcRaw(raw))
-        } else {
+        Self::with_bits(raw, 10)
+    }
+
+    /// A reading of a `bits`-bit ADC: `Some` when `bits` is 1…=12 and `raw` below 2^`bits`.
+    pub const fn with_bits(raw: u16, bits: u8) -> Option<AdcRaw> {
+        if bits == 0 || bits > Self::MAX_BITS || raw >> bits != 0 {
             None
+        } else {
+            Some(AdcRaw(raw))
         }
     }
 
@@ -374,7 +383,8 @@ impl AdcRaw {
     }
 }
 
-/// ADC reading → battery centivolts (spec §6.2): V = raw / 1023 × Vref × (R1 + R2) / R2.
+/// ADC reading → battery centivolts (spec §6.2): V = raw / full × Vref × (R1 + R2) / R2, where
+/// full = 2^bits − 1 is the ADC's full-scale reading (1023 for the spec's 10 bits).
 ///
 /// Holds the factor in 1/65536 cV per count, computed once (in a `const` where the board
 /// wants it at compile time); each conversion is one `u32` multiply and a shift.
@@ -382,38 +392,73 @@ impl AdcRaw {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct AdcScale {
     q16: u32,
+    /// The full-scale reading, 2^bits − 1.
+    full: u16,
 }
 
 impl AdcScale {
-    /// The spec's defaults: Vref 5.0 V, R1 100 kΩ, R2 22 kΩ (scale ≈ 5.545).
+    /// The spec's defaults: a 10-bit ADC, Vref 5.0 V, R1 100 kΩ, R2 22 kΩ (scale ≈ 5.545).
     pub const DEFAULT: AdcScale = match AdcScale::new(5000, 100_000, 22_000) {
         Some(s) => s,
-        None => AdcScale { q16: 0 },
+        None => AdcScale { q16: 0, full: 1023 },
     };
 
-    /// The scale for a reference of `vref_mv` millivolts and a divider R1 (top), R2 (bottom)
-    /// in ohms. `None` when R2 is 0, Vref is 0, or full scale would exceed 655.35 V.
+    /// The scale for a 10-bit ADC (spec §6.2) with a reference of `vref_mv` millivolts and a
+    /// divider R1 (top), R2 (bottom) in ohms: [`AdcScale::with_resolution`] with 10 bits.
     pub const fn new(vref_mv: u16, r1_ohm: u32, r2_ohm: u32) -> Option<AdcScale> {
-        if r2_ohm == 0 || vref_mv == 0 {
+        Self::with_resolution(10, vref_mv, r1_ohm, r2_ohm)
+    }
+
+    /// The scale for a `bits`-bit ADC (full scale 2^`bits` − 1) with a reference of `vref_mv`
+    /// millivolts and a divider R1 (top), R2 (bottom) in ohms. `None` when `bits` is outside
+    /// 1…=12, R2 is 0, Vref is 0, or full scale would exceed 655.35 V.
+    pub const fn with_resolution(
+        bits: u8,
+        vref_mv: u16,
+        r1_ohm: u32,
+        r2_ohm: u32,
+    ) -> Option<AdcScale> {
+        if bits == 0 || bits > AdcRaw::MAX_BITS || r2_ohm == 0 || vref_mv == 0 {
             return None;
         }
+        let full = (1u128 << bits) - 1;
         // u128: Vref × (R1 + R2) × 2¹⁶ can exceed u64 for legal (if absurd) dividers. Meant for
         // const evaluation (as `Config::DEFAULT` does); at run time on an 8-bit MCU this is
         // costly, and a board computes it once.
         let num = vref_mv as u128 * (r1_ohm as u128 + r2_ohm as u128) * 65536;
-        let den = 10 * 1023 * r2_ohm as u128;
+        let den = 10 * full * r2_ohm as u128;
         let q16 = (num + den / 2) / den;
-        // The largest conversion, 1023 × q16 + 2¹⁵, must fit a u32, and its result a u16.
-        let top = q16 * 1023 + 32768;
+        // The largest conversion, full × q16 + 2¹⁵, must fit a u32, and its result a u16.
+        let top = q16 * full + 32768;
         if top > u32::MAX as u128 || top >> 16 > u16::MAX as u128 {
             return None;
         }
-        Some(AdcScale { q16: q16 as u32 })
+        Some(AdcScale {
+            q16: q16 as u32,
+            full: full as u16,
+        })
     }
 
-    /// The reading in centivolts, rounded to the nearest.
+    /// The ADC's full-scale reading, 2^bits − 1 (1023 for 10 bits, 4095 for 12).
+    pub const fn full_scale(&self) -> u16 {
+        self.full
+    }
+
+    /// `raw` as a reading of this scale's ADC: `None` above its full scale.
+    pub const fn reading(&self, raw: u16) -> Option<AdcRaw> {
+        if raw <= self.full {
+            Some(AdcRaw(raw))
+        } else {
+            None
+        }
+    }
+
+    /// The reading in centivolts, rounded to the nearest. A reading above this scale's full
+    /// scale (one from a wider ADC than this scale's, which [`AdcScale::reading`] refuses)
+    /// converts as full scale.
     pub const fn centivolts(&self, raw: AdcRaw) -> u16 {
-        ((mul(self.q16, raw.0) + 32768) >> 16) as u16
+        let r = if raw.0 > self.full { self.full } else { raw.0 };
+        ((mul(self.q16, r) + 32768) >> 16) as u16
     }
 }
 
@@ -656,6 +701,13 @@ mod tests {
         // 1023 → 27.727 V
         assert_eq!(s.centivolts(AdcRaw::new(1023).unwrap()), 2773);
         assert!(AdcRaw::new(1024).is_none());
+        assert_eq!(AdcRaw::with_bits(4095, 12).map(AdcRaw::get), Some(4095));
+        assert!(AdcRaw::with_bits(4096, 12).is_none());
+        assert!(AdcRaw::with_bits(0, 13).is_none());
+        assert!(AdcRaw::with_bits(0, 0).is_none());
+        // a 12-bit reading on the 10-bit scale converts as its full scale
+        assert_eq!(s.centivolts(AdcRaw::with_bits(4095, 12).unwrap()), 2773);
+        assert!(s.reading(1024).is_none());
         assert!(AdcScale::new(5000, 1, 0).is_none());
         assert!(AdcScale::new(5000, 100_000_000, 1).is_none());
     }

@@ -361,3 +361,74 @@ proptest! {
         prop_assert_eq!(scale::div_round(n, d) as u64, want);
     }
 }
+
+/// Spec §6.2 in f64 for an ADC of `bits` bits (full scale 2^bits − 1), in centivolts, rounded.
+fn adc_reference_cv_bits(raw: u16, bits: u8, vref_mv: u16, r1: u32, r2: u32) -> f64 {
+    let full = ((1u32 << bits) - 1) as f64;
+    let v = raw as f64 / full * (vref_mv as f64 / 1000.0) * (r1 as f64 + r2 as f64) / r2 as f64;
+    (v * 100.0).round()
+}
+
+/// The two boards' ADCs, every reading: the Nano's 10 bits at 5 V (the spec's divider,
+/// `Config::DEFAULT`) and the Pico's 12 bits at 3.3 V (100 kΩ / 27 kΩ, examples/rp2040),
+/// each within ±1 cV of the formula; `reading` takes exactly the ADC's codes.
+#[test]
+fn adc_of_both_boards_within_one_cv_of_the_formula() {
+    for (bits, vref, r1, r2) in [
+        (10u8, 5000u16, 100_000u32, 22_000u32),
+        (12, 3300, 100_000, 27_000),
+    ] {
+        let scale = AdcScale::with_resolution(bits, vref, r1, r2).expect("the board's scale");
+        let full = (1u16 << bits) - 1;
+        assert_eq!(scale.full_scale(), full);
+        assert!(
+            scale.reading(full + 1).is_none(),
+            "{bits} bits: {} refused",
+            full + 1
+        );
+        for raw in 0..=full {
+            let got = scale.centivolts(scale.reading(raw).expect("in range"));
+            let want = adc_reference_cv_bits(raw, bits, vref, r1, r2);
+            assert!(
+                (got as f64 - want).abs() <= 1.0,
+                "{bits} bits, raw {raw}: {got} cV, formula {want} cV"
+            );
+        }
+    }
+    assert_eq!(
+        AdcScale::with_resolution(10, 5000, 100_000, 22_000),
+        Some(AdcScale::DEFAULT)
+    );
+    for bits in [0u8, 13, 16] {
+        assert_eq!(AdcScale::with_resolution(bits, 3300, 100_000, 27_000), None);
+    }
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    /// Any divider and reference at 10 or 12 bits: `Some` only when full scale fits a `u16` of
+    /// centivolts, and then every reading tried is within ±1 cV of the formula.
+    #[test]
+    fn adc_with_resolution_within_one_cv_of_the_formula(
+        bits in prop_oneof![Just(10u8), Just(12u8), 1u8..=12],
+        vref_mv in 1000u16..=5500,
+        r1 in 0u32..=1_000_000,
+        r2 in 1u32..=1_000_000,
+        raws in proptest::collection::vec(any::<u16>(), 32),
+    ) {
+        let full = (1u16 << bits) - 1;
+        let top = adc_reference_cv_bits(full, bits, vref_mv, r1, r2);
+        match AdcScale::with_resolution(bits, vref_mv, r1, r2) {
+            None => prop_assert!(top > u16::MAX as f64 - 2.0, "None, but full scale is {top} cV"),
+            Some(scale) => {
+                prop_assert!(top <= u16::MAX as f64 + 2.0);
+                for raw in raws.into_iter().map(|r| r % (full + 1)).chain([0, full]) {
+                    let got = scale.centivolts(scale.reading(raw).unwrap());
+                    let want = adc_reference_cv_bits(raw, bits, vref_mv, r1, r2);
+                    prop_assert!((got as f64 - want).abs() <= 1.0, "raw {raw}: {got} vs {want}");
+                }
+            }
+        }
+    }
+}

@@ -261,6 +261,12 @@ export class Chip {
         clock.tick(dt);
         continue;
       }
+      // Take a pending exception first (as executeInstruction would), so that the WFE
+      // counted below is the instruction that runs next, not one an interrupt pre-empts.
+      if (core.interruptsUpdated && core.checkForInterrupts()) {
+        core.waiting = false;
+        continue;
+      }
       const pc = core.PC;
       if (core.IPSR === 0 && pc >= FLASH_BASE && rp.flash16[(pc - FLASH_BASE) >> 1] === WFE) {
         this.passes++;

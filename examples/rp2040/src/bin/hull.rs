@@ -78,7 +78,11 @@ const R2_OHM: u32 = 27_000;
 /// full scale (ADC0 at 3.3 V) is a 15.5 V battery: a 3S LiPo (12.6 V full) with margin.
 const ADC_VREF_MV: u16 = 3300;
 
-const ADC_SCALE: AdcScale = match AdcScale::new(ADC_VREF_MV, R1_OHM, R2_OHM) {
+/// The RP2040's ADC: 12 bits.
+const ADC_BITS: u8 = 12;
+
+/// The battery reading's scale: the ADC's 12 bits, its reference and the divider.
+const ADC_SCALE: AdcScale = match AdcScale::with_resolution(ADC_BITS, ADC_VREF_MV, R1_OHM, R2_OHM) {
     Some(s) => s,
     None => panic!("battery divider out of AdcScale's range"),
 };
@@ -329,10 +333,10 @@ impl hw::Outputs for Board {
 
 impl hw::BatteryAdc for Board {
     fn sample(&mut self) -> Option<AdcRaw> {
-        // One conversion: 96 ADC clocks at 48 MHz, 2 µs. The RP2040's ADC is 12-bit and the
-        // core's `AdcRaw` 10-bit (spec §6.2 divides by 1023), so the two low bits go.
-        let raw12 = self.adc.read(&mut self.battery).ok()?;
-        AdcRaw::new(raw12 >> 2)
+        // One conversion: 96 ADC clocks at 48 MHz, 2 µs; all 12 bits go to the core, whose
+        // scale (`CONFIG.adc_scale`) is a 12-bit one.
+        let raw12: u16 = self.adc.read(&mut self.battery).ok()?;
+        CONFIG.adc_scale.reading(raw12)
     }
 }
 
@@ -528,7 +532,7 @@ fn main() -> ! {
     let mut resets = pac.RESETS;
     // Something may have changed since the installed snapshot was rendered.
     let mut dirty = true;
-    let mut next_due = now(&timer);
+    let mut last_ms = now(&timer);
     let mut stall_reported = false;
 
     loop {
@@ -553,11 +557,13 @@ fn main() -> ! {
         }
 
         // Periodic work (motor ramps, cannon, blink, battery); feeds the watchdog when allowed.
-        if now.reached(next_due) {
+        // A new millisecond renders a new snapshot, as the host model's reads see the state
+        // of their millisecond (the uptime, the timers) and as the Nano does.
+        if now != last_ms {
+            last_ms = now;
             dirty = true;
         }
         controller.tick(now, &mut board);
-        next_due = controller.poll_at(now);
         if controller.stalled() && !stall_reported {
             stall_reported = true;
             defmt::error!("main loop stalled: watchdog feed withheld, reset follows");
