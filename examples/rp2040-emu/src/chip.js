@@ -117,6 +117,10 @@ export class Chip {
     /** Main-loop passes (WFE executed in thread mode) since power-on, and when the last began. */
     this.passes = 0;
     this.lastWfeNs = 0;
+    /** Wake-ups from WFE (a pass begins), and when the last one was. */
+    this.wakes = 0;
+    this.lastWakeNs = 0;
+    this.asleep = false;
     this.resets = []; // { at, reason }
     this.pendingReset = null;
     this.onChip = []; // callbacks (chip) after every (re)start
@@ -249,6 +253,7 @@ export class Chip {
       if (stop && stop()) return true;
       if (now >= untilNs) return false;
       if (core.waiting) {
+        this.asleep = true;
         if (core.pendingSystick || core.pendingPendSV) {
           core.interruptsUpdated = true;
           if (core.checkForInterrupts()) {
@@ -260,6 +265,12 @@ export class Chip {
         if (clock.nextAlarm) dt = Math.min(dt, Math.max(0, clock.nextAlarm.nanos - clock.nanos));
         clock.tick(dt);
         continue;
+      }
+      if (this.asleep) {
+        // the core left WFE: a main-loop pass begins (after the handler that woke it)
+        this.asleep = false;
+        this.lastWakeNs = now;
+        this.wakes++;
       }
       // Take a pending exception first (as executeInstruction would), so that the WFE
       // counted below is the instruction that runs next, not one an interrupt pre-empts.

@@ -4,7 +4,8 @@
 //! 0x08 (spec §1). Its interrupt moves bytes between the peripheral's FIFOs and
 //! `hull_controller::target::Target`, and does one thing more: when a write closes that the
 //! core's `Target::take_estop` flags as an Emergency Stop, it zeroes the four motor PWM duties
-//! at once (PROTOCOL.md §3) and holds them at 0 until the main loop has taken the frame. The
+//! at once (PROTOCOL.md §3), makes the zeros take effect at the next PWM count, and holds them
+//! at 0 until the main loop has taken the frame. The
 //! main loop decodes and obeys whole frames (`Controller::handle`), runs the timers
 //! (`Controller::tick`, with `now` from the RP2040's microsecond timer in wrapping
 //! milliseconds), watches for a hung transaction (`Controller::watch_bus`), and installs each
@@ -144,12 +145,15 @@ impl MotorPwm {
     /// pins are left to the main loop (they do nothing with the PWM low).
     ///
     /// The PWM's CC register is double-buffered (RP2040 datasheet, PWM, "Double Buffering"):
-    /// the 0 takes effect when the counter next wraps, so a pin may stay high for the rest of
-    /// the current 50 µs period (20 kHz).
+    /// the 0 takes effect when the counter next wraps, which could leave a pin high for the
+    /// rest of the current 50 µs period (20 kHz). So each slice's counter is then set to TOP:
+    /// it wraps at its next count (24.5 system clocks, 0.2 µs), loading the 0.
     fn estop(&mut self) {
         for motor in Motor::ALL {
             self.set(motor, 0);
         }
+        self.tracks.set_counter(PWM_TOP);
+        self.turret.set_counter(PWM_TOP);
         self.held = true;
     }
 
@@ -276,11 +280,19 @@ impl Bus {
 
 #[interrupt]
 fn I2C0_IRQ() {
-    critical_section::with(|cs| {
-        if let Some(bus) = BUS.borrow_ref_mut(cs).as_mut() {
-            bus.serve(MOTORS.borrow_ref_mut(cs).as_mut());
-        }
-    });
+    // No `critical_section::with` here: rp2040-hal's implementation takes a hardware spinlock
+    // (for the second core) as well as masking interrupts, some 45 cycles of the 2 µs the
+    // master waits for the first byte of a read (SCL held). An interrupt handler already
+    // excludes the main loop, which touches `BUS` and `MOTORS` only in critical sections;
+    // core 1 is never started, and no other handler uses them.
+    //
+    // SAFETY: nothing else can run while this handler does: one core; every other access to
+    // `BUS` and `MOTORS` is inside a critical section (interrupts masked), and this is the
+    // only handler that touches them (at one priority, it cannot nest with itself).
+    let cs = unsafe { critical_section::CriticalSection::new() };
+    if let Some(bus) = BUS.borrow_ref_mut(cs).as_mut() {
+        bus.serve(MOTORS.borrow_ref_mut(cs).as_mut());
+    }
     // Wake the main loop's `wfe` at once: a frame may be waiting (an E-stop has already cut
     // the motors above; the controller latches it when the main loop takes the frame).
     cortex_m::asm::sev();
