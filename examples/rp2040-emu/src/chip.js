@@ -6,6 +6,8 @@
 //   needs no set-up in rp2040js).
 // - I2C0 and I2C1 are `I2CTarget`s (target mode from the datasheet; rp2040js has controller
 //   mode only), held in reset by their RESETS bits.
+// - Exception entry clears the vector's Thumb bit (rp2040js keeps it in PC, which breaks the
+//   PC-relative jump tables of a handler whose first instructions do not branch).
 // - SysTick: rp2040js sets the pending flag but neither wakes a core in WFE nor tells the core
 //   to look: the run loop takes pending exceptions. SEV sets the event register (rp2040js only
 //   logs it).
@@ -191,6 +193,15 @@ export class Chip {
     wd.reason = reason;
     wd.onWatchdogTrigger = () => {
       this.pendingReset = wd.reason;
+    };
+
+    // Exception entry: rp2040js loads PC from the vector as it is, Thumb bit included, and
+    // the odd PC then offsets PC-relative reads (`add rX, pc` of a jump table) by one byte
+    // until a branch realigns it. The architecture takes the vector with bit 0 cleared.
+    const entry = rp.core.exceptionEntry.bind(rp.core);
+    rp.core.exceptionEntry = (n) => {
+      entry(n);
+      rp.core.PC &= ~1;
     };
 
     rp.loadBootrom(bootrom());
