@@ -127,6 +127,8 @@ export class Chip {
     this.pendingReset = null;
     this.onChip = []; // callbacks (chip) after every (re)start
     this.fault = null;
+    /** When set, the main loop spins at the end of its pass (a stall), until a reset. */
+    this.stallMainLoop = false;
     this.start(0, 0x100 /* CHIP_RESET.HAD_POR */);
   }
 
@@ -193,6 +195,10 @@ export class Chip {
     wd.reason = reason;
     wd.onWatchdogTrigger = () => {
       this.pendingReset = wd.reason;
+      // The chip resets (at the run loop's next step): the timer stops here, or its alarm
+      // would fire again at once, forever.
+      wd.alarm.enable = false;
+      wd.timer.enable = false;
     };
 
     // Exception entry: rp2040js loads PC from the vector as it is, Thumb bit included, and
@@ -245,6 +251,7 @@ export class Chip {
   reboot(reason) {
     this.resets.push({ at: this.now, reason });
     this.pendingReset = null;
+    this.stallMainLoop = false;
     this.heldNs = 0;
     this.holdStartNs = null;
     this.start(reason);
@@ -291,6 +298,15 @@ export class Chip {
       }
       const pc = core.PC;
       if (core.IPSR === 0 && pc >= FLASH_BASE && rp.flash16[(pc - FLASH_BASE) >> 1] === WFE) {
+        if (this.stallMainLoop) {
+          // A hung main loop: it spins here (interrupts are still taken), never to pass
+          // again. Nothing changes until the next peripheral event: skip to it.
+          let dt = Math.max(16, untilNs - now);
+          if (clock.nextAlarm) dt = Math.min(dt, Math.max(16, clock.nextAlarm.nanos - clock.nanos));
+          clock.tick(dt);
+          if (core.pendingSystick) core.interruptsUpdated = true;
+          continue;
+        }
         this.passes++;
         this.lastWfeNs = now;
       }

@@ -132,7 +132,8 @@ export class Hull {
    */
   transact(txs, opts = {}) {
     const rs = this.master.send(txs, opts);
-    this.runUntil(() => rs.every((r) => r.done || r.abandoned || r.lostToReset), 100 * MS, 'bus transactions');
+    const wait = Math.max(0, (opts.atNs ?? this.now) - this.now) + 100 * MS;
+    this.runUntil(() => rs.every((r) => r.done || r.abandoned || r.lostToReset), wait, 'bus transactions');
     return rs;
   }
 
