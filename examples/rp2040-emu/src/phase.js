@@ -10,6 +10,8 @@
 
 import { tBuf } from './bus.js';
 
+const US = 1000;
+
 /** Global time (ns) at which the firmware's TIMER reads `us` (the clock not held). */
 export function timeOfTimer(hull, us) {
   return hull.now + (us - hull.chip.timerMicros()) * 1000;
@@ -62,3 +64,17 @@ export function sendEndingAt(hull, txs, stopNs, { gapNs = null } = {}) {
   if (start < hull.now) throw new Error('sendEndingAt: that instant is past');
   return hull.transact(txs, { atNs: start, gapNs });
 }
+
+/**
+ * The phases: the STOP of FF 00 at 48 offsets from the SysTick that starts a motor-tick pass
+ * (every 0.9 µs from 4 µs before it to 38 µs after it: the pass, with the tick, takes about
+ * 36 µs), and 8 at the pass of a battery sample (a multiple of 2000 ms, about 39 µs), every
+ * 5.5 µs.
+ */
+export function phases() {
+  const out = [];
+  for (let j = 0; j < 48; j++) out.push({ every: 20, offset: -4 * US + j * 0.9 * US });
+  for (let j = 0; j < 8; j++) out.push({ every: 2000, offset: -2 * US + j * 5.5 * US });
+  return out;
+}
+

@@ -6,7 +6,7 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { Hull, MS, US } from '../src/hull.js';
 import { write, read, writeRead } from '../src/bus.js';
-import { systickAt, nextMultiple, sendEndingAt } from '../src/phase.js';
+import { systickAt, nextMultiple, sendEndingAt, phases } from '../src/phase.js';
 
 const ADDR = 0x08;
 const SPEEDS = [100_000, 400_000];
@@ -57,19 +57,6 @@ function estopAt(h, stopNs) {
   h.settle();
   assert.ok(status(h) & STATUS_ESTOP, 'E-stop latched');
   return zero - r.stop;
-}
-
-/**
- * The phases: the STOP of FF 00 at 48 offsets from the SysTick that starts a motor-tick pass
- * (every 0.9 µs from 4 µs before it to 38 µs after it: the pass, with the tick, takes about
- * 36 µs), and 8 at the pass of a battery sample (a multiple of 2000 ms, about 39 µs), every
- * 5.5 µs.
- */
-export function phases() {
-  const out = [];
-  for (let j = 0; j < 48; j++) out.push({ every: 20, offset: -4 * US + j * 0.9 * US });
-  for (let j = 0; j < 8; j++) out.push({ every: 2000, offset: -2 * US + j * 5.5 * US });
-  return out;
 }
 
 for (const hz of SPEEDS) {
@@ -188,8 +175,9 @@ for (const [seed, hz] of [
           latched = true;
           mustBeZero = true;
           estops++;
-          h.runFor(20 * US);
-          assert.ok(h.motorsLow(), `${i}: every motor pin low 20 µs after FF 00`);
+          h.runFor(120 * US);
+          const zero = h.motorsZeroAt(r.stop);
+          assert.ok(zero !== null && zero - r.stop <= ESTOP_BUDGET_NS, `${i}: every motor pin low within 20 µs of FF 00's STOP`);
         } else if (data === 1) {
           latched = false;
         }
