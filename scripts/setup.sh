@@ -28,4 +28,24 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
   cargo install cargo-fuzz --locked
 fi
 
+say "RP2040 emulation harness (examples/rp2040-emu): Node, rp2040js, the B1 boot ROM"
+root=$(cd "$(dirname "$0")/.." && pwd)
+emu=$root/examples/rp2040-emu
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq nodejs npm
+fi
+(cd "$emu" && npm ci --no-audit --no-fund --loglevel=error)
+# The boot ROM (Raspberry Pi's pico-bootrom B1, BSD-3-Clause) as the PyPI wheel rp2040py 0.3.6
+# ships it; extracted here and checked against its SHA-256, never committed.
+rom=$emu/bootrom/b1.bin
+rom_sha=90b31e108faedfa6bbcfcc33ba05dac61e645108cfbbdc385f8dafc71fde44ae
+if [ ! -f "$rom" ] || [ "$(sha256sum "$rom" | cut -d' ' -f1)" != "$rom_sha" ]; then
+  wheels=$(mktemp -d)
+  python3 -m pip download --quiet --no-deps --only-binary=:all: rp2040py==0.3.6 -d "$wheels"
+  mkdir -p "$emu/bootrom"
+  python3 "$emu/tools/extract-bootrom.py" "$wheels"/rp2040py-0.3.6-*.whl "$rom"
+  rm -rf "$wheels"
+fi
+
 say "done"

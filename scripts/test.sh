@@ -56,6 +56,11 @@ if want boards; then
            END{f=s[".boot2"]+s[".vector_table"]+s[".text"]+s[".rodata"]+s[".data"];
                r=s[".data"]+s[".bss"]+s[".uninit"];
                printf "RP2040 flash %d B, static RAM %d B (of which .uninit %d B RTT buffer)\n", f, r, s[".uninit"]}'
+  say "RP2040 firmware in rp2040js: I2C target model tests, emulation suite, budget report"
+  # RP2040_BUDGET_ALLOW lists budgets the report may print as missed without failing (default:
+  # rd_req, the one the board does not meet yet); empty gates them all.
+  (cd examples/rp2040-emu && node --test test/ \
+     && RP2040_BUDGET_ALLOW=${RP2040_BUDGET_ALLOW-rd_req} node bin/report.js)
   say "ATmega328P firmware and simavr harness: rustfmt, harness clippy"
   (cd examples/atmega328p && cargo +stable fmt -- --check)
   (cd examples/simavr-harness && cargo +stable fmt -- --check \
