@@ -60,7 +60,7 @@ use hal::pwm::{FreeRunning, Pwm3, Pwm4, Slice};
 
 use hull_controller::hw::{self, Motor, Output, ResetCause};
 use hull_controller::scale::{AdcRaw, AdcScale, Duty};
-use hull_controller::target::{Direction, ReadNotes, Target};
+use hull_controller::target::{Direction, ReadNotes, Target, SNAPSHOT};
 use hull_controller::{Config, Controller, Instant};
 
 /// The second-stage bootloader for the Pico's W25Q16JV flash (boot ROM → XIP setup).
@@ -87,6 +87,9 @@ const ADC_SCALE: AdcScale = match AdcScale::with_resolution(ADC_BITS, ADC_VREF_M
     Some(s) => s,
     None => panic!("battery divider out of AdcScale's range"),
 };
+
+/// Bytes of the response snapshot staged per critical section (see the main loop).
+const STAGE_BYTES: usize = 8;
 
 /// The spec's configuration (spec §8, PROTOCOL.md) with this board's ADC scale.
 const CONFIG: Config = Config {
@@ -607,15 +610,29 @@ fn main() -> ! {
             defmt::debug!("{=[u8]:#04x} -> {}", frame.kept(), outcome);
         }
 
-        // A new snapshot only between transactions, so no read is served half old, half new;
-        // rendered outside the critical section, installed inside it.
+        // A new snapshot only between transactions, so no read is served half old, half new.
+        // Rendered and flattened outside any critical section, staged a few bytes per critical
+        // section (reads go on from the served snapshot meanwhile), then switched in by one
+        // short critical section while no transaction is open: the I2C interrupt, which the
+        // master waits for with SCL held at each read request, is never held off by a copy of
+        // the whole snapshot.
         dirty |= timed_out;
         if dirty && with_bus(|bus| bus.target.is_idle()) == Some(true) {
-            let responses = controller.render();
+            let image = controller.render().to_bytes();
+            for at in (0..SNAPSHOT).step_by(STAGE_BYTES) {
+                let end = (at + STAGE_BYTES).min(SNAPSHOT);
+                with_bus(|bus| {
+                    let staged = bus.target.staging().get_mut(at..end);
+                    if let (Some(d), Some(s)) = (staged, image.get(at..end)) {
+                        d.copy_from_slice(s);
+                    }
+                });
+            }
+            with_bus(|bus| bus.target.seal());
             let installed = with_bus(|bus| {
                 let idle = bus.target.is_idle();
                 if idle {
-                    bus.target.install(&responses);
+                    bus.target.flip();
                 }
                 idle
             });
