@@ -72,6 +72,7 @@ function rdReqWorst(hz) {
   ];
   let worst = { ns: -1 };
   let n = 0;
+  const byKind = {};
   for (const k of kinds) {
     const off = rdReqOffset(h, k.tx());
     for (const p of phases()) {
@@ -83,11 +84,13 @@ function rdReqWorst(hz) {
       for (const q of h.chip.i2c.readRequests.slice(before)) {
         n++;
         const ns = q.filled === null ? Infinity : q.filled - q.rdReq;
+        byKind[k.name] = Math.max(byKind[k.name] ?? -1, ns);
         if (ns > worst.ns) worst = { ns, where: `${k.name}, ${(p.offset / US).toFixed(1)} µs from the SysTick of ms ${ms}` };
       }
     }
   }
   worst.n = n;
+  worst.byKind = byKind;
   return worst;
 }
 
@@ -131,7 +134,8 @@ for (const hz of [100_000, 400_000]) {
   const { estop, rd, raw } = results[hz];
   const k = `${hz / 1000} kHz`;
   rows.push([`\`FF 00\` STOP → every motor output 0 at the pin (${k}, worst of ${phases().length} phases)`, '≤ 20 µs', `${us(estop.ns)} (${estop.where})`, verdict('estop', estop.ns <= BUDGET.estop)]);
-  rows.push([`\`RD_REQ\` → the byte in the TX FIFO, SCL held (${k}, worst of ${rd.n})`, '≤ 2 µs', `${us(rd.ns)} (${rd.where})`, verdict('rd_req', rd.ns <= BUDGET.rd_req)]);
+  const kinds = Object.entries(rd.byKind).map(([name, ns]) => `${name} ${us(ns)}`).join('; ');
+  rows.push([`\`RD_REQ\` → the byte in the TX FIFO, SCL held (${k}, worst of ${rd.n})`, '≤ 2 µs', `${us(rd.ns)} (${rd.where}; worst per kind: ${kinds})`, verdict('rd_req', rd.ns <= BUDGET.rd_req)]);
   rows.push([`a read 100 µs after a write's STOP reflects it (${k}, ${raw.n} phases)`, 'always', raw.failures ? `${raw.failures} stale (first: ${raw.first})` : `always (${raw.n} of ${raw.n})`, verdict('read_after_write', raw.failures === 0)]);
 }
 const h = new Hull();
