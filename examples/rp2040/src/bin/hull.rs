@@ -283,19 +283,11 @@ impl Bus {
 
 #[interrupt]
 fn I2C0_IRQ() {
-    // No `critical_section::with` here: rp2040-hal's implementation takes a hardware spinlock
-    // (for the second core) as well as masking interrupts, some 45 cycles of the 2 µs the
-    // master waits for the first byte of a read (SCL held). An interrupt handler already
-    // excludes the main loop, which touches `BUS` and `MOTORS` only in critical sections;
-    // core 1 is never started, and no other handler uses them.
-    //
-    // SAFETY: nothing else can run while this handler does: one core; every other access to
-    // `BUS` and `MOTORS` is inside a critical section (interrupts masked), and this is the
-    // only handler that touches them (at one priority, it cannot nest with itself).
-    let cs = unsafe { critical_section::CriticalSection::new() };
-    if let Some(bus) = BUS.borrow_ref_mut(cs).as_mut() {
-        bus.serve(MOTORS.borrow_ref_mut(cs).as_mut());
-    }
+    critical_section::with(|cs| {
+        if let Some(bus) = BUS.borrow_ref_mut(cs).as_mut() {
+            bus.serve(MOTORS.borrow_ref_mut(cs).as_mut());
+        }
+    });
     // Wake the main loop's `wfe` at once: a frame may be waiting (an E-stop has already cut
     // the motors above; the controller latches it when the main loop takes the frame).
     cortex_m::asm::sev();
