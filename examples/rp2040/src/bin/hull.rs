@@ -89,7 +89,7 @@ const ADC_SCALE: AdcScale = match AdcScale::with_resolution(ADC_BITS, ADC_VREF_M
 };
 
 /// Bytes of the response snapshot staged per critical section (see the main loop).
-const STAGE_BYTES: usize = 8;
+const STAGE_BYTES: usize = 2;
 
 /// The spec's configuration (spec §8, PROTOCOL.md) with this board's ADC scale.
 const CONFIG: Config = Config {
@@ -612,11 +612,15 @@ fn main() -> ! {
         if dirty && with_bus(|bus| bus.target.is_idle()) == Some(true) {
             let image = controller.render().to_bytes();
             for at in (0..SNAPSHOT).step_by(STAGE_BYTES) {
-                let end = (at + STAGE_BYTES).min(SNAPSHOT);
+                // Loaded before the critical section, stored in it, byte by byte (a slice copy
+                // would call the boot ROM's memcpy, over 100 cycles for a few bytes).
+                let part = [image.get(at).copied(), image.get(at + 1).copied()];
                 with_bus(|bus| {
-                    let staged = bus.target.staging().get_mut(at..end);
-                    if let (Some(d), Some(s)) = (staged, image.get(at..end)) {
-                        d.copy_from_slice(s);
+                    let staged = bus.target.staging();
+                    for (i, byte) in part.into_iter().enumerate() {
+                        if let (Some(d), Some(b)) = (staged.get_mut(at + i), byte) {
+                            *d = b;
+                        }
                     }
                 });
             }
