@@ -177,9 +177,11 @@ struct Bus {
     /// section, so the interrupt never sees it).
     i2c: Option<I2cTarget>,
     target: Target,
-    /// A START or repeated START was seen; the next transfer tells its direction (the HAL
-    /// reports the direction with the first byte, the core wants it with the start).
+    /// A START was seen; the next transfer tells its direction (the HAL reports the direction
+    /// with the first byte, the core wants it with the start).
     start: bool,
+    /// A repeated START opened a read (see `serve`) that no transfer has confirmed yet.
+    read_opened: bool,
 }
 
 static BUS: Mutex<RefCell<Option<Bus>>> = Mutex::new(RefCell::new(None));
@@ -196,7 +198,9 @@ fn target_mode(i2c0: pac::I2C0, sda: Sda, scl: Scl, resets: &mut pac::RESETS) ->
     // to us or not, and the HAL's event iterator consumes it only when idle: a repeated
     // START of another device's transaction would keep the interrupt firing until that
     // transaction's STOP. The iterator reads the raw status, so it still reports `Start`;
-    // it just does so on the next RX, read-request or STOP interrupt.
+    // it just does so on the next RX, read-request or STOP interrupt. RESTART_DET (a repeated
+    // START while we are addressed) interrupts, so that the read of a write-then-read opens
+    // while the master sends its address byte (see `Bus::serve`).
     //
     // SAFETY: IC_INTR_MASK only selects which flags raise I2C0_IRQ; no other code writes it.
     // In this register a field's `disabled` means "mask disabled", i.e. the flag interrupts.
@@ -205,6 +209,7 @@ fn target_mode(i2c0: pac::I2C0, sda: Sda, scl: Scl, resets: &mut pac::RESETS) ->
             w.m_rd_req().disabled();
             w.m_rx_full().disabled();
             w.m_stop_det().disabled();
+            w.m_restart_det().disabled();
             w
         });
     }
@@ -221,9 +226,19 @@ impl Bus {
         };
         while let Some(event) = i2c.next_event() {
             match event {
-                Event::Start | Event::Restart => self.start = true,
+                Event::Start => self.start = true,
+                Event::Restart => {
+                    // In this protocol the transfer after a repeated START is the read of a
+                    // write-then-read: the write closes and the read opens now, while the
+                    // master sends the address byte, rather than while it waits (SCL held)
+                    // for the first byte. Should a write follow instead, it opens as one.
+                    self.start = false;
+                    self.target.start(Direction::Read);
+                    self.read_opened = true;
+                }
                 Event::TransferWrite => {
-                    if core::mem::take(&mut self.start) {
+                    let opened = core::mem::take(&mut self.read_opened);
+                    if core::mem::take(&mut self.start) || opened {
                         self.target.start(Direction::Write);
                     }
                     for byte in &mut *i2c {
@@ -234,6 +249,7 @@ impl Bus {
                     if core::mem::take(&mut self.start) {
                         self.target.start(Direction::Read);
                     }
+                    self.read_opened = false;
                     // The master waits (SCL held low) until the first byte is in the TX FIFO;
                     // `write` also clears the read request, which releases the clock.
                     let first = self.target.peek_read();
@@ -255,12 +271,14 @@ impl Bus {
                 }
                 Event::Stop => {
                     self.start = false;
+                    self.read_opened = false;
                     self.target.stop();
                 }
             }
             // The E-stop fast path (PROTOCOL.md §3). A write closes in `Target::stop` (STOP)
             // or `Target::start` (the repeated START of a combined transaction, seen here with
-            // the first transfer after it); the core flags it if it decodes to Emergency Stop.
+            // the first transfer after it, or with the repeated START itself); the core flags
+            // it if it decodes to Emergency Stop.
             // Checked after every event, so `FF 00` cuts the motors in this interrupt, not when
             // the main loop next takes its frames.
             if self.target.take_estop() {
@@ -268,6 +286,18 @@ impl Bus {
                     m.estop();
                 }
             }
+        }
+        // A repeated START that the iterator does not report (one after an address-only
+        // write: it reports `Restart` only after a transfer) would keep RESTART_DET, and so
+        // the interrupt, set until the read's request: cleared here; the read then opens as
+        // after a START.
+        //
+        // SAFETY: reading IC_CLR_RESTART_DET only clears that flag; the HAL's iterator reads
+        // the flag afresh each time.
+        let regs = unsafe { &*pac::I2C0::ptr() };
+        if regs.ic_raw_intr_stat().read().restart_det().bit_is_set() {
+            regs.ic_clr_restart_det().read();
+            self.start = true;
         }
     }
 
@@ -278,6 +308,7 @@ impl Bus {
             self.i2c = Some(target_mode(block, sda, scl, resets));
         }
         self.start = false;
+        self.read_opened = false;
     }
 }
 
@@ -523,6 +554,7 @@ fn main() -> ! {
             i2c: Some(i2c),
             target,
             start: false,
+            read_opened: false,
         }));
     });
     // SAFETY: the handler only touches `BUS` and `MOTORS`, which are initialised above.
