@@ -341,22 +341,23 @@ struct Board {
 }
 
 impl hw::Motors for Board {
-    /// Direction pin, then PWM compare, in one critical section: the I2C interrupt's
-    /// [`MotorPwm::estop`] writes the same registers, and the HAL sets one channel by a
-    /// read-modify-write of the slice's CC register (which holds both channels), so an
+    /// Direction pin, then PWM compare. The compare in a critical section: the I2C
+    /// interrupt's [`MotorPwm::estop`] writes the same registers, and the HAL sets one channel
+    /// by a read-modify-write of the slice's CC register (which holds both channels), so an
     /// interrupt between the read and the write would have its 0 overwritten. While the
-    /// interrupt holds the motors, every duty is 0.
+    /// interrupt holds the motors, every duty is 0 (the direction pin, set before and outside
+    /// the critical section, which the interrupt waits for, does nothing then).
     fn drive(&mut self, motor: Motor, duty: Duty) {
+        if let Some(pin) = self.dir.get_mut(motor.index()) {
+            let Ok(()) = pin.set_state(PinState::from(duty.is_forward()));
+        }
         critical_section::with(|cs| {
             let mut motors = MOTORS.borrow_ref_mut(cs);
             let Some(pwm) = motors.as_mut() else {
                 return; // set up in `main` before the first drive
             };
-            let duty = if pwm.held { Duty::ZERO } else { duty };
-            if let Some(pin) = self.dir.get_mut(motor.index()) {
-                let Ok(()) = pin.set_state(PinState::from(duty.is_forward()));
-            }
-            pwm.set(motor, duty.magnitude());
+            let magnitude = if pwm.held { 0 } else { duty.magnitude() };
+            pwm.set(motor, magnitude);
         });
     }
 }
