@@ -4,7 +4,8 @@
 //! 0x08 (spec §1). Its interrupt moves bytes between the peripheral's FIFOs and
 //! `hull_controller::target::Target`, and does one thing more: when a write closes that the
 //! core's `Target::take_estop` flags as an Emergency Stop, it zeroes the four motor PWM duties
-//! at once (docs/protocol.md §3) and holds them at 0 until the main loop has taken the frame. The
+//! at once (docs/protocol.md §3), makes the zeros take effect at the next PWM count, and holds them
+//! at 0 until the main loop has taken the frame. The
 //! main loop decodes and obeys whole frames (`Controller::handle`), runs the timers
 //! (`Controller::tick`, with `now` from the RP2040's microsecond timer in wrapping
 //! milliseconds), watches for a hung transaction (`Controller::watch_bus`), and installs each
@@ -59,7 +60,7 @@ use hal::pwm::{FreeRunning, Pwm3, Pwm4, Slice};
 
 use hull_controller::hw::{self, Motor, Output, ResetCause};
 use hull_controller::scale::{AdcRaw, AdcScale, Duty};
-use hull_controller::target::{Direction, ReadNotes, Target};
+use hull_controller::target::{Direction, ReadNotes, Target, SNAPSHOT};
 use hull_controller::{Config, Controller, Instant};
 
 /// The second-stage bootloader for the Pico's W25Q16JV flash (boot ROM → XIP setup).
@@ -78,10 +79,17 @@ const R2_OHM: u32 = 27_000;
 /// full scale (ADC0 at 3.3 V) is a 15.5 V battery: a 3S LiPo (12.6 V full) with margin.
 const ADC_VREF_MV: u16 = 3300;
 
-const ADC_SCALE: AdcScale = match AdcScale::new(ADC_VREF_MV, R1_OHM, R2_OHM) {
+/// The RP2040's ADC: 12 bits.
+const ADC_BITS: u8 = 12;
+
+/// The battery reading's scale: the ADC's 12 bits, its reference and the divider.
+const ADC_SCALE: AdcScale = match AdcScale::with_resolution(ADC_BITS, ADC_VREF_MV, R1_OHM, R2_OHM) {
     Some(s) => s,
     None => panic!("battery divider out of AdcScale's range"),
 };
+
+/// Bytes of the response snapshot staged per critical section (see the main loop).
+const STAGE_BYTES: usize = 2;
 
 /// The spec's configuration (spec §8, docs/protocol.md) with this board's ADC scale.
 const CONFIG: Config = Config {
@@ -140,12 +148,15 @@ impl MotorPwm {
     /// pins are left to the main loop (they do nothing with the PWM low).
     ///
     /// The PWM's CC register is double-buffered (RP2040 datasheet, PWM, "Double Buffering"):
-    /// the 0 takes effect when the counter next wraps, so a pin may stay high for the rest of
-    /// the current 50 µs period (20 kHz).
+    /// the 0 takes effect when the counter next wraps, which could leave a pin high for the
+    /// rest of the current 50 µs period (20 kHz). So each slice's counter is then set to TOP:
+    /// it wraps at its next count (24.5 system clocks, 0.2 µs), loading the 0.
     fn estop(&mut self) {
         for motor in Motor::ALL {
             self.set(motor, 0);
         }
+        self.tracks.set_counter(PWM_TOP);
+        self.turret.set_counter(PWM_TOP);
         self.held = true;
     }
 
@@ -166,9 +177,11 @@ struct Bus {
     /// section, so the interrupt never sees it).
     i2c: Option<I2cTarget>,
     target: Target,
-    /// A START or repeated START was seen; the next transfer tells its direction (the HAL
-    /// reports the direction with the first byte, the core wants it with the start).
+    /// A START was seen; the next transfer tells its direction (the HAL reports the direction
+    /// with the first byte, the core wants it with the start).
     start: bool,
+    /// A repeated START opened a read (see `serve`) that no transfer has confirmed yet.
+    read_opened: bool,
 }
 
 static BUS: Mutex<RefCell<Option<Bus>>> = Mutex::new(RefCell::new(None));
@@ -185,7 +198,9 @@ fn target_mode(i2c0: pac::I2C0, sda: Sda, scl: Scl, resets: &mut pac::RESETS) ->
     // to us or not, and the HAL's event iterator consumes it only when idle: a repeated
     // START of another device's transaction would keep the interrupt firing until that
     // transaction's STOP. The iterator reads the raw status, so it still reports `Start`;
-    // it just does so on the next RX, read-request or STOP interrupt.
+    // it just does so on the next RX, read-request or STOP interrupt. RESTART_DET (a repeated
+    // START while we are addressed) interrupts, so that the read of a write-then-read opens
+    // while the master sends its address byte (see `Bus::serve`).
     //
     // SAFETY: IC_INTR_MASK only selects which flags raise I2C0_IRQ; no other code writes it.
     // In this register a field's `disabled` means "mask disabled", i.e. the flag interrupts.
@@ -194,6 +209,7 @@ fn target_mode(i2c0: pac::I2C0, sda: Sda, scl: Scl, resets: &mut pac::RESETS) ->
             w.m_rd_req().disabled();
             w.m_rx_full().disabled();
             w.m_stop_det().disabled();
+            w.m_restart_det().disabled();
             w
         });
     }
@@ -210,9 +226,19 @@ impl Bus {
         };
         while let Some(event) = i2c.next_event() {
             match event {
-                Event::Start | Event::Restart => self.start = true,
+                Event::Start => self.start = true,
+                Event::Restart => {
+                    // In this protocol the transfer after a repeated START is the read of a
+                    // write-then-read: the write closes and the read opens now, while the
+                    // master sends the address byte, rather than while it waits (SCL held)
+                    // for the first byte. Should a write follow instead, it opens as one.
+                    self.start = false;
+                    self.target.start(Direction::Read);
+                    self.read_opened = true;
+                }
                 Event::TransferWrite => {
-                    if core::mem::take(&mut self.start) {
+                    let opened = core::mem::take(&mut self.read_opened);
+                    if core::mem::take(&mut self.start) || opened {
                         self.target.start(Direction::Write);
                     }
                     for byte in &mut *i2c {
@@ -223,6 +249,7 @@ impl Bus {
                     if core::mem::take(&mut self.start) {
                         self.target.start(Direction::Read);
                     }
+                    self.read_opened = false;
                     // The master waits (SCL held low) until the first byte is in the TX FIFO;
                     // `write` also clears the read request, which releases the clock.
                     let first = self.target.peek_read();
@@ -244,12 +271,14 @@ impl Bus {
                 }
                 Event::Stop => {
                     self.start = false;
+                    self.read_opened = false;
                     self.target.stop();
                 }
             }
             // The E-stop fast path (docs/protocol.md §3). A write closes in `Target::stop` (STOP)
             // or `Target::start` (the repeated START of a combined transaction, seen here with
-            // the first transfer after it); the core flags it if it decodes to Emergency Stop.
+            // the first transfer after it, or with the repeated START itself); the core flags
+            // it if it decodes to Emergency Stop.
             // Checked after every event, so `FF 00` cuts the motors in this interrupt, not when
             // the main loop next takes its frames.
             if self.target.take_estop() {
@@ -257,6 +286,18 @@ impl Bus {
                     m.estop();
                 }
             }
+        }
+        // A repeated START that the iterator does not report (one after an address-only
+        // write: it reports `Restart` only after a transfer) would keep RESTART_DET, and so
+        // the interrupt, set until the read's request: cleared here; the read then opens as
+        // after a START.
+        //
+        // SAFETY: reading IC_CLR_RESTART_DET only clears that flag; the HAL's iterator reads
+        // the flag afresh each time.
+        let regs = unsafe { &*pac::I2C0::ptr() };
+        if regs.ic_raw_intr_stat().read().restart_det().bit_is_set() {
+            regs.ic_clr_restart_det().read();
+            self.start = true;
         }
     }
 
@@ -267,6 +308,7 @@ impl Bus {
             self.i2c = Some(target_mode(block, sda, scl, resets));
         }
         self.start = false;
+        self.read_opened = false;
     }
 }
 
@@ -299,22 +341,23 @@ struct Board {
 }
 
 impl hw::Motors for Board {
-    /// Direction pin, then PWM compare, in one critical section: the I2C interrupt's
-    /// [`MotorPwm::estop`] writes the same registers, and the HAL sets one channel by a
-    /// read-modify-write of the slice's CC register (which holds both channels), so an
+    /// Direction pin, then PWM compare. The compare in a critical section: the I2C
+    /// interrupt's [`MotorPwm::estop`] writes the same registers, and the HAL sets one channel
+    /// by a read-modify-write of the slice's CC register (which holds both channels), so an
     /// interrupt between the read and the write would have its 0 overwritten. While the
-    /// interrupt holds the motors, every duty is 0.
+    /// interrupt holds the motors, every duty is 0 (the direction pin, set before and outside
+    /// the critical section, which the interrupt waits for, does nothing then).
     fn drive(&mut self, motor: Motor, duty: Duty) {
+        if let Some(pin) = self.dir.get_mut(motor.index()) {
+            let Ok(()) = pin.set_state(PinState::from(duty.is_forward()));
+        }
         critical_section::with(|cs| {
             let mut motors = MOTORS.borrow_ref_mut(cs);
             let Some(pwm) = motors.as_mut() else {
                 return; // set up in `main` before the first drive
             };
-            let duty = if pwm.held { Duty::ZERO } else { duty };
-            if let Some(pin) = self.dir.get_mut(motor.index()) {
-                let Ok(()) = pin.set_state(PinState::from(duty.is_forward()));
-            }
-            pwm.set(motor, duty.magnitude());
+            let magnitude = if pwm.held { 0 } else { duty.magnitude() };
+            pwm.set(motor, magnitude);
         });
     }
 }
@@ -329,10 +372,10 @@ impl hw::Outputs for Board {
 
 impl hw::BatteryAdc for Board {
     fn sample(&mut self) -> Option<AdcRaw> {
-        // One conversion: 96 ADC clocks at 48 MHz, 2 µs. The RP2040's ADC is 12-bit and the
-        // core's `AdcRaw` 10-bit (spec §6.2 divides by 1023), so the two low bits go.
-        let raw12 = self.adc.read(&mut self.battery).ok()?;
-        AdcRaw::new(raw12 >> 2)
+        // One conversion: 96 ADC clocks at 48 MHz, 2 µs; all 12 bits go to the core, whose
+        // scale (`CONFIG.adc_scale`) is a 12-bit one.
+        let raw12: u16 = self.adc.read(&mut self.battery).ok()?;
+        CONFIG.adc_scale.reading(raw12)
     }
 }
 
@@ -512,6 +555,7 @@ fn main() -> ! {
             i2c: Some(i2c),
             target,
             start: false,
+            read_opened: false,
         }));
     });
     // SAFETY: the handler only touches `BUS` and `MOTORS`, which are initialised above.
@@ -528,7 +572,7 @@ fn main() -> ! {
     let mut resets = pac.RESETS;
     // Something may have changed since the installed snapshot was rendered.
     let mut dirty = true;
-    let mut next_due = now(&timer);
+    let mut last_ms = now(&timer);
     let mut stall_reported = false;
 
     loop {
@@ -553,11 +597,13 @@ fn main() -> ! {
         }
 
         // Periodic work (motor ramps, cannon, blink, battery); feeds the watchdog when allowed.
-        if now.reached(next_due) {
+        // A new millisecond renders a new snapshot, as the host model's reads see the state
+        // of their millisecond (the uptime, the timers) and as the Nano does.
+        if now != last_ms {
+            last_ms = now;
             dirty = true;
         }
         controller.tick(now, &mut board);
-        next_due = controller.poll_at(now);
         if controller.stalled() && !stall_reported {
             stall_reported = true;
             defmt::error!("main loop stalled: watchdog feed withheld, reset follows");
@@ -589,15 +635,33 @@ fn main() -> ! {
             defmt::debug!("{=[u8]:#04x} -> {}", frame.kept(), outcome);
         }
 
-        // A new snapshot only between transactions, so no read is served half old, half new;
-        // rendered outside the critical section, installed inside it.
+        // A new snapshot only between transactions, so no read is served half old, half new.
+        // Rendered and flattened outside any critical section, staged a few bytes per critical
+        // section (reads go on from the served snapshot meanwhile), then switched in by one
+        // short critical section while no transaction is open: the I2C interrupt, which the
+        // master waits for with SCL held at each read request, is never held off by a copy of
+        // the whole snapshot.
         dirty |= timed_out;
         if dirty && with_bus(|bus| bus.target.is_idle()) == Some(true) {
-            let responses = controller.render();
+            let image = controller.render().to_bytes();
+            for at in (0..SNAPSHOT).step_by(STAGE_BYTES) {
+                // Loaded before the critical section, stored in it, byte by byte (a slice copy
+                // would call the boot ROM's memcpy, over 100 cycles for a few bytes).
+                let part = [image.get(at).copied(), image.get(at + 1).copied()];
+                with_bus(|bus| {
+                    let staged = bus.target.staging();
+                    for (i, byte) in part.into_iter().enumerate() {
+                        if let (Some(d), Some(b)) = (staged.get_mut(at + i), byte) {
+                            *d = b;
+                        }
+                    }
+                });
+            }
+            with_bus(|bus| bus.target.seal());
             let installed = with_bus(|bus| {
                 let idle = bus.target.is_idle();
                 if idle {
-                    bus.target.install(&responses);
+                    bus.target.flip();
                 }
                 idle
             });

@@ -39,8 +39,8 @@ const ESTOP_BUDGET_US: f64 = 1000.0;
 const HW_RESPONSE: u64 = 4;
 const MS: u64 = F_CPU as u64 / 1000;
 
-/// Back-to-back traffic (PROTOCOL.md §1): bursts as a teleop master sends them, each START
-/// right after the last STOP, at phases around the motor tick and the battery pass.
+/// Back-to-back traffic (docs/protocol.md §1): bursts as a teleop master sends them, each
+/// START right after the last STOP, at phases around the motor tick and the battery pass.
 struct BackToBack {
     /// TWI ISR cycles per interrupt, averaged over a transaction: the worst transaction.
     isr_avg_worst: f64,
