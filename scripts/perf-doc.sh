@@ -1,20 +1,22 @@
 #!/usr/bin/env bash
 # The measured figures in docs/performance.md and README.md, regenerated from the reports.
 #
-#   bash scripts/perf-doc.sh update                  # run the reports, rewrite the tables
-#   bash scripts/perf-doc.sh update AVR_OUT RP_OUT   # rewrite them from saved report output
-#   bash scripts/perf-doc.sh check AVR_OUT RP_OUT    # exit 1 when the committed tables differ
+#   bash scripts/perf-doc.sh update                          # run the reports, rewrite the tables
+#   bash scripts/perf-doc.sh update AVR_OUT RP_OUT EMU_OUT   # rewrite them from saved output
+#   bash scripts/perf-doc.sh check AVR_OUT RP_OUT EMU_OUT    # exit 1 when the tables differ
 #   bash scripts/perf-doc.sh rp2040-size             # the RP2040 size line, from the built ELF
 #
 # AVR_OUT is the standard output of scripts/avr-report.sh (mode `all` or `report`: it holds
 # the simavr report's Markdown tables of both ATmega328P builds); RP_OUT holds the line
-# `rp2040-size` prints. scripts/test.sh's boards stage saves both under target/perf/ and runs
+# `rp2040-size` prints; EMU_OUT the standard output of examples/rp2040-emu's `node
+# bin/report.js`. scripts/test.sh's boards stage saves all three under target/perf/ and runs
 # `check` on them, so the reports run once.
 #
 # The tables sit between marker comments, `<!-- report:NAME begin -->` and
 # `<!-- report:NAME end -->`; everything between the markers is replaced:
 #   avr-v1, avr-ext   the report's table of each ATmega328P build (docs/performance.md)
 #   rp2040            RP2040 flash and static RAM (docs/performance.md)
+#   rp2040-emu        the RP2040 emulation's budget table (docs/performance.md)
 #   headline          flash and RAM of every board build (README.md)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -71,12 +73,18 @@ headline_table() {
   rp2040_table "$rp" | tail -n 1 | sed 's/`examples\/rp2040`, release, every extension/RP2040 (Raspberry Pi Pico), every extension/'
 }
 
+# The RP2040 emulation report's table.
+emu_table() {
+  grep '^|' "$1" || { echo "perf-doc: no RP2040 emulation table in $1" >&2; exit 1; }
+}
+
 # Writes every block into dir/NAME.
 render_blocks() {
-  local avr=$1 rp=$2 dir=$3
+  local avr=$1 rp=$2 emu=$3 dir=$4
   avr_table "$avr" v1 > "$dir/avr-v1"
   avr_table "$avr" ext > "$dir/avr-ext"
   rp2040_table "$rp" > "$dir/rp2040"
+  emu_table "$emu" > "$dir/rp2040-emu"
   headline_table "$avr" "$rp" > "$dir/headline"
 }
 
@@ -107,7 +115,7 @@ case "$mode" in
     ;;
   update | check) ;;
   *)
-    sed -n '2,8p' "$0" >&2
+    sed -n '2,9p' "$0" >&2
     exit 2
     ;;
 esac
@@ -118,11 +126,14 @@ if [ "$mode" = update ] && [ $# -eq 1 ]; then
   mkdir -p target/perf
   (cd examples/rp2040 && cargo build --release)
   rp2040_size > target/perf/rp2040.txt
+  # As scripts/test.sh runs it (the same allowed budgets: the table says which).
+  (cd examples/rp2040-emu && RP2040_BUDGET_ALLOW=${RP2040_BUDGET_ALLOW-rd_req} node bin/report.js) \
+    > target/perf/rp2040-emu.txt || true
   AVR_BUDGET_GATE=0 bash scripts/avr-report.sh report > target/perf/avr-report.txt
-  set -- "$mode" target/perf/avr-report.txt target/perf/rp2040.txt
+  set -- "$mode" target/perf/avr-report.txt target/perf/rp2040.txt target/perf/rp2040-emu.txt
 fi
-[ $# -eq 3 ] || { sed -n '2,8p' "$0" >&2; exit 2; }
-render_blocks "$2" "$3" "$tmp"
+[ $# -eq 4 ] || { sed -n '2,9p' "$0" >&2; exit 2; }
+render_blocks "$2" "$3" "$4" "$tmp"
 
 status=0
 for f in "${files[@]}"; do

@@ -104,8 +104,9 @@ if want boards; then
   say "RP2040 firmware in rp2040js: I2C target model tests, emulation suite, budget report"
   # RP2040_BUDGET_ALLOW lists budgets the report may print as missed without failing (default:
   # rd_req, the one the board does not meet yet); empty gates them all.
-  (cd examples/rp2040-emu && node --test test/ \
-     && RP2040_BUDGET_ALLOW=${RP2040_BUDGET_ALLOW-rd_req} node bin/report.js)
+  (cd examples/rp2040-emu && node --test test/)
+  (cd examples/rp2040-emu && RP2040_BUDGET_ALLOW=${RP2040_BUDGET_ALLOW-rd_req} node bin/report.js) \
+    | tee target/perf/rp2040-emu.txt
   say "ATmega328P firmware and simavr harness: rustfmt, harness clippy"
   (cd examples/atmega328p && cargo +stable fmt -- --check)
   (cd examples/simavr-harness && cargo +stable fmt -- --check \
@@ -117,7 +118,8 @@ if want boards; then
   # Its stdout (the report's tables) is kept for the check below.
   AVR_BUDGET_GATE=${AVR_BUDGET_GATE:-1} bash scripts/avr-report.sh | tee target/perf/avr-report.txt
   say "docs/performance.md and README.md hold the figures the reports just printed"
-  bash scripts/perf-doc.sh check target/perf/avr-report.txt target/perf/rp2040.txt
+  bash scripts/perf-doc.sh check target/perf/avr-report.txt target/perf/rp2040.txt \
+    target/perf/rp2040-emu.txt
 fi
 
 say "all stages passed: ${stages[*]}"
