@@ -92,3 +92,8 @@ impl XorShift {
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 pub struct ReadmeDoctests;
+
+/// The porting guide's recipes (docs/porting.md), compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../docs/porting.md")]
+pub struct PortingDoctests;
