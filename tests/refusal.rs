@@ -1,0 +1,183 @@
+//! Nothing acknowledged is lost (docs/protocol.md §1), end to end on the host: the driver
+//! against a real `Target` and `Controller`, over a bus that NACKs a data byte as a board does
+//! when `Target::acks_next` says so, with the main loop held busy. A write the queue cannot
+//! take fails with an error the caller can see is a refusal and send again; `FF 00` always
+//! goes through and acts.
+
+use embedded_hal::i2c::{ErrorKind, ErrorType, I2c, NoAcknowledgeSource, Operation};
+use hull_controller::driver::HullController;
+use hull_controller::hw::{
+    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, ResetCause, Watchdog,
+};
+use hull_controller::scale::{AdcRaw, Duty};
+use hull_controller::target::{Direction, Responses, Target, QUEUE};
+use hull_controller::wire::LightMode;
+use hull_controller::{Config, Controller, Instant};
+
+mod common;
+use common::ADDR;
+
+#[derive(Default)]
+struct Board {
+    duty: [i16; 4],
+    out: [bool; 6],
+    /// Every change of an output, in order.
+    log: Vec<(Output, bool)>,
+}
+impl Motors for Board {
+    fn drive(&mut self, m: Motor, d: Duty) {
+        self.duty[m.index()] = d.get();
+    }
+}
+impl Outputs for Board {
+    fn set(&mut self, o: Output, on: bool) {
+        if self.out[o.index()] != on {
+            self.log.push((o, on));
+        }
+        self.out[o.index()] = on;
+    }
+}
+impl BatteryAdc for Board {
+    fn sample(&mut self) -> Option<AdcRaw> {
+        AdcRaw::new(443)
+    }
+}
+impl PositionSource for Board {}
+impl GpsSource for Board {}
+impl Watchdog for Board {
+    fn feed(&mut self) {}
+}
+
+/// A board: the target as its I2C interrupt drives it, and a main loop that runs after each
+/// transaction unless it is held busy.
+struct Bus {
+    target: Target,
+    ctl: Controller,
+    board: Board,
+    now: u32,
+    busy: bool,
+    nacks: usize,
+}
+
+impl Bus {
+    fn new() -> Bus {
+        let mut b = Bus {
+            target: Target::new(ADDR, Responses::ZERO),
+            ctl: Controller::new(Config::DEFAULT, ResetCause::PowerOn).unwrap(),
+            board: Board::default(),
+            now: 0,
+            busy: false,
+            nacks: 0,
+        };
+        b.pass();
+        b
+    }
+
+    /// One main-loop pass.
+    fn pass(&mut self) {
+        let now = Instant::from_millis(self.now);
+        self.ctl.notes(self.target.take_notes());
+        while let Some(f) = self.target.take_frame() {
+            self.ctl.handle(now, &f, &mut self.board);
+        }
+        self.ctl.tick(now, &mut self.board);
+        if self.target.is_idle() {
+            self.target.install(&self.ctl.render());
+        }
+        self.now += 1;
+    }
+}
+
+impl ErrorType for Bus {
+    type Error = ErrorKind;
+}
+
+impl I2c for Bus {
+    fn transaction(&mut self, address: u8, ops: &mut [Operation<'_>]) -> Result<(), ErrorKind> {
+        if address != ADDR {
+            return Err(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address));
+        }
+        let mut dir = None;
+        for op in ops.iter_mut() {
+            match op {
+                Operation::Write(bytes) => {
+                    if dir != Some(Direction::Write) {
+                        self.target.start(Direction::Write);
+                        dir = Some(Direction::Write);
+                    }
+                    for &b in bytes.iter() {
+                        if !self.target.acks_next() {
+                            // The board NACKs this byte; the master stops.
+                            self.target.refused();
+                            self.nacks += 1;
+                            self.target.stop();
+                            return Err(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Data));
+                        }
+                        self.target.write(b);
+                    }
+                }
+                Operation::Read(buf) => {
+                    if dir != Some(Direction::Read) {
+                        self.target.start(Direction::Read);
+                        dir = Some(Direction::Read);
+                    }
+                    for slot in buf.iter_mut() {
+                        *slot = self.target.read_byte();
+                    }
+                }
+            }
+        }
+        self.target.stop();
+        if !self.busy {
+            self.pass();
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn with_the_main_loop_busy_a_write_past_the_queue_is_refused_and_sent_again() {
+    let mut d = HullController::new(Bus::new());
+    d.tracks_move_percent(40).unwrap();
+    let mut bus = d.destroy();
+    bus.busy = true;
+    bus.board.log.clear();
+    let mut d = HullController::new(bus);
+    // The queue takes QUEUE writes; the next is refused at its data byte.
+    for _ in 0..QUEUE / 2 {
+        d.laser(true).unwrap();
+        d.front_lights(LightMode::On).unwrap();
+    }
+    let e = d.ir(true).unwrap_err();
+    assert!(e.is_refused(), "{e:?}");
+    // `FF 00` is never refused, and the target flags it at once.
+    d.emergency_stop().unwrap();
+    let mut bus = d.destroy();
+    assert_eq!(bus.nacks, 1);
+    assert!(bus.target.take_estop());
+    // The main loop back: every acknowledged write acted, in order, the refused one did not,
+    // and the E-stop came after them.
+    bus.busy = false;
+    bus.pass();
+    assert_eq!(
+        bus.board.log,
+        [
+            (Output::Laser, true),
+            (Output::FrontLight, true),
+            (Output::Laser, false),
+            (Output::FrontLight, false),
+            (Output::Relay, false),
+        ]
+    );
+    assert!(bus.ctl.estopped());
+    assert_eq!(bus.board.duty, [0; 4]);
+    #[cfg(feature = "ext")]
+    assert_eq!(bus.ctl.counters().refused, 1);
+    // The caller sends the refused write again, after the resume: it acts.
+    let mut d = HullController::new(bus);
+    d.resume().unwrap();
+    d.ir(true).unwrap();
+    let bus = d.destroy();
+    assert!(bus.board.out[Output::Ir.index()]);
+    assert!(!bus.ctl.estopped());
+}
