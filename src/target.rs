@@ -331,10 +331,10 @@ const fn next_slot(at: u8) -> u8 {
 /// With the queue full the target refuses every further data byte of a write
 /// ([`Target::acks_next`]), but it cannot refuse a write's first byte, which says whether the
 /// write is an E-stop, nor the data byte of an `0xFF` write, which says whether it is
-/// `FF 00`. So what can still close
-/// is a write of one byte, or an `0xFF` write (`FF d`, or `FF 00 pec` with PEC framing). Each
-/// is kept here, in a form that does not grow, and handed to the main loop after the queued
-/// frames ([`Target::take_frame`]) as the frames that have the same effect, in this order:
+/// `FF 00`. So what can still close is a write of one byte, or an `0xFF` write (`FF d`, or
+/// `FF 00 pec` with PEC framing). Each is kept here, in a form that does not grow, and handed
+/// to the main loop after the queued frames ([`Target::take_frame`]) as the frames that have
+/// the same effect, in this order:
 ///
 /// 1. the last rejected one (a one-byte write that is not a query or the read pointer, or an
 ///    `0xFF` write with bad data or a bad PEC), so its error is latched;
