@@ -1,8 +1,8 @@
-//! Running commands: a [`Session`] over any `embedded-hal` bus, and [`main_with`], the whole
+//! Running commands: a [`Connection`] over any `embedded-hal` bus, and [`main_with`], the whole
 //! program over given arguments and streams (what the `hull` binary calls).
 //!
 //! Every transaction waits for the spec's 20 ms command spacing first (the driver's
-//! `with_spacing` on the session's clock, `wait_for_spacing` through its delay). Extension
+//! `with_spacing` on the connection's clock, `wait_for_spacing` through its delay). Extension
 //! commands and queries probe the controller (0xF2) once first, so that one it lacks fails
 //! with a clear message instead of going unanswered; v1 commands and queries never probe.
 
@@ -44,7 +44,7 @@ impl Output<'_> {
 }
 
 /// A driver on a bus, with its spacing clock and its delay.
-pub struct Session<I, C, D> {
+pub struct Connection<I, C, D> {
     hull: HullController<I, Paced<C>>,
     delay: D,
     address: u8,
@@ -86,12 +86,12 @@ fn mode_name(mode: LightMode) -> &'static str {
     }
 }
 
-impl<I: I2c, C: Clock, D: DelayNs> Session<I, C, D> {
-    /// A session with the driver at `address`, PEC as asked, spacing on `clock`.
+impl<I: I2c, C: Clock, D: DelayNs> Connection<I, C, D> {
+    /// A connection with the driver at `address`, PEC as asked, spacing on `clock`.
     pub fn new(i2c: I, address: u8, pec: bool, clock: C, delay: D) -> Self {
         let mut hull = HullController::new_with_address(i2c, address);
         hull.enable_pec(pec);
-        Session {
+        Connection {
             hull: hull.with_spacing(clock),
             delay,
             address,
@@ -122,7 +122,7 @@ impl<I: I2c, C: Clock, D: DelayNs> Session<I, C, D> {
         r.map_err(|e| self.fail(e))
     }
 
-    /// Probes the controller (0xF2) unless this session already has: `Err` for a plain v1
+    /// Probes the controller (0xF2) unless this connection already has: `Err` for a plain v1
     /// controller, which has none of the extensions `what` needs.
     pub fn probe(&mut self, what: &str) -> Result<Option<Version>, Failure> {
         if self.hull.capabilities().is_some() {
@@ -454,15 +454,15 @@ fn report_failure(f: &Failure, json: bool, err: &mut dyn Write) {
     };
 }
 
-fn run_session<I: I2c, C: Clock, D: DelayNs>(
-    session: &mut Session<I, C, D>,
+fn run_connection<I: I2c, C: Clock, D: DelayNs>(
+    connection: &mut Connection<I, C, D>,
     cli: &Cli,
     stdin: &mut dyn BufRead,
     out: &mut Output<'_>,
 ) -> Result<(), Failure> {
     match cli.command {
-        Command::Shell => session.shell(stdin, out),
-        ref cmd => session.run(cmd, out),
+        Command::Shell => connection.shell(stdin, out),
+        ref cmd => connection.run(cmd, out),
     }
 }
 
@@ -472,8 +472,9 @@ fn run_bus(cli: &Cli, stdin: &mut dyn BufRead, out: &mut Output<'_>) -> Result<(
         .map_err(|e| crate::errors::open_failure(&cli.bus, &io::Error::from(e)))?;
     let start = std::time::Instant::now();
     let clock = move || start.elapsed().as_millis() as u32;
-    let mut session = Session::new(i2c, cli.address, cli.pec, clock, linux_embedded_hal::Delay);
-    run_session(&mut session, cli, stdin, out)
+    let mut connection =
+        Connection::new(i2c, cli.address, cli.pec, clock, linux_embedded_hal::Delay);
+    run_connection(&mut connection, cli, stdin, out)
 }
 
 #[cfg(not(target_os = "linux"))]
@@ -513,8 +514,8 @@ pub fn main_with(
     };
     let result = if cli.virtual_hull {
         let vh = VirtualHull::new();
-        let mut session = Session::new(vh.clone(), cli.address, cli.pec, vh.clock(), vh);
-        run_session(&mut session, &cli, stdin, &mut out)
+        let mut connection = Connection::new(vh.clone(), cli.address, cli.pec, vh.clock(), vh);
+        run_connection(&mut connection, &cli, stdin, &mut out)
     } else {
         run_bus(&cli, stdin, &mut out)
     };

@@ -1,6 +1,6 @@
 //! `hull_controller._native`: the Python package's native part.
 //!
-//! One class, `NativeHull`: a `hull_cli::run::Session` (the crate's driver with the 20 ms
+//! One class, `NativeHull`: a `hull_cli::run::Connection` (the crate's driver with the 20 ms
 //! command spacing) over the Pi's I2C bus or over the in-process virtual hull, running the
 //! `hull` command line's commands and returning their results as the CLI's JSON objects
 //! (cli/README.md, "JSON"). The pure-Python part (`hull_controller/__init__.py`) turns those
@@ -12,16 +12,16 @@ use pyo3::prelude::*;
 
 use hull_cli::cli::ShellLine;
 use hull_cli::errors::Failure;
-use hull_cli::run::{Output, Session};
+use hull_cli::run::{Connection, Output};
 use hull_cli::sim::VirtualHull;
 use hull_controller::wire::response::{FixType, Gps, Position};
 
 type BoxClock = Box<dyn FnMut() -> u32 + Send>;
 
 enum Backend {
-    Virtual(Session<VirtualHull, BoxClock, VirtualHull>, VirtualHull),
+    Virtual(Connection<VirtualHull, BoxClock, VirtualHull>, VirtualHull),
     #[cfg(target_os = "linux")]
-    Bus(Session<linux_embedded_hal::I2cdev, BoxClock, linux_embedded_hal::Delay>),
+    Bus(Connection<linux_embedded_hal::I2cdev, BoxClock, linux_embedded_hal::Delay>),
 }
 
 /// The driver on a bus or on the virtual hull.
@@ -55,7 +55,7 @@ fn raise(py: Python<'_>, f: Failure) -> PyErr {
 
 fn run_on<I, C, D>(
     py: Python<'_>,
-    s: &mut Session<I, C, D>,
+    s: &mut Connection<I, C, D>,
     argv: Vec<String>,
 ) -> PyResult<Vec<String>>
 where
@@ -94,7 +94,7 @@ impl NativeHull {
             let start = std::time::Instant::now();
             let clock: BoxClock = Box::new(move || start.elapsed().as_millis() as u32);
             Ok(NativeHull {
-                backend: Backend::Bus(Session::new(
+                backend: Backend::Bus(Connection::new(
                     i2c,
                     address,
                     pec,
@@ -122,7 +122,7 @@ impl NativeHull {
         let clock: BoxClock = Box::new(c);
         NativeHull {
             backend: Backend::Virtual(
-                Session::new(vh.clone(), address, pec, clock, vh.clone()),
+                Connection::new(vh.clone(), address, pec, clock, vh.clone()),
                 vh,
             ),
         }

@@ -1,4 +1,4 @@
-//! `Session` against a scripted bus (embedded-hal-mock): the exact transactions each command
+//! `Connection` against a scripted bus (embedded-hal-mock): the exact transactions each command
 //! and query makes, and what it prints.
 
 use clap::Parser;
@@ -6,22 +6,22 @@ use embedded_hal_mock::eh1::delay::NoopDelay;
 use embedded_hal_mock::eh1::i2c::{Mock, Transaction};
 use hull_cli::cli::Cli;
 use hull_cli::errors::{EXIT_BUS, EXIT_PROTOCOL, EXIT_USAGE};
-use hull_cli::run::{Output, Session};
+use hull_cli::run::{Connection, Output};
 
-type MockSession = Session<Mock, Box<dyn FnMut() -> u32>, NoopDelay>;
+type MockConnection = Connection<Mock, Box<dyn FnMut() -> u32>, NoopDelay>;
 
-fn session(expect: &[Transaction]) -> MockSession {
+fn connection(expect: &[Transaction]) -> MockConnection {
     // A clock far ahead at each call: the spacing never waits here.
     let mut t = 0u32;
     let clock: Box<dyn FnMut() -> u32> = Box::new(move || {
         t += 100;
         t
     });
-    Session::new(Mock::new(expect), 0x08, false, clock, NoopDelay)
+    Connection::new(Mock::new(expect), 0x08, false, clock, NoopDelay)
 }
 
-/// Runs `line` on the session: the printed lines, or the failure's exit code and message.
-fn lines(s: &mut MockSession, line: &str) -> Result<Vec<String>, (u8, String)> {
+/// Runs `line` on the connection: the printed lines, or the failure's exit code and message.
+fn lines(s: &mut MockConnection, line: &str) -> Result<Vec<String>, (u8, String)> {
     let cli = Cli::try_parse_from(std::iter::once("hull").chain(line.split_whitespace()))
         .unwrap_or_else(|e| panic!("{line}: {e}"));
     let mut buf = Vec::new();
@@ -38,7 +38,7 @@ fn lines(s: &mut MockSession, line: &str) -> Result<Vec<String>, (u8, String)> {
         .collect())
 }
 
-fn finish(s: MockSession) {
+fn finish(s: MockConnection) {
     s.into_driver().destroy().done();
 }
 
@@ -48,7 +48,7 @@ fn one(text: &str) -> Result<Vec<String>, (u8, String)> {
 
 #[test]
 fn runs_v1_commands_and_queries_on_the_bus() {
-    let mut s = session(&[
+    let mut s = connection(&[
         Transaction::write(0x08, vec![0x20, 150]),
         Transaction::write(0x08, vec![0x21, 80]),
         Transaction::write(0x08, vec![0x10, 200]),
@@ -105,7 +105,7 @@ fn runs_v1_commands_and_queries_on_the_bus() {
 
 #[test]
 fn fire_refuses_when_not_ready_and_resume_when_latched() {
-    let mut s = session(&[
+    let mut s = connection(&[
         Transaction::write_read(0x08, vec![0xE2], vec![0]),
         Transaction::write(0x08, vec![0xFF, 1]),
         Transaction::write_read(0x08, vec![0xF0], vec![0x80]),
@@ -124,7 +124,7 @@ fn sensors_watch_notices_a_reboot() {
     let mut a = [0u8; 16];
     a[15] = 5;
     let b = [0u8; 16];
-    let mut s = session(&[
+    let mut s = connection(&[
         Transaction::write_read(0x08, vec![0xEF], a.to_vec()),
         Transaction::write_read(0x08, vec![0xEF], b.to_vec()),
     ]);
@@ -158,7 +158,7 @@ fn v1_version_script() -> Vec<Transaction> {
 fn version_of_an_extended_and_of_a_v1_controller() {
     let mut script = version_script(0x01FF);
     script.extend(v1_version_script());
-    let mut s = session(&script);
+    let mut s = connection(&script);
     let out = lines(&mut s, "version").unwrap();
     assert_eq!(out.len(), 1);
     assert!(
@@ -200,7 +200,7 @@ fn extension_commands_probe_once_then_talk() {
     script.push(Transaction::write(0x08, vec![0x61, 0xF4, 0x01, 0x8E]));
     script.push(Transaction::write(0x08, vec![0x61, 0xC8, 0x00, 0x8C]));
     script.push(Transaction::write(0x08, vec![0x20, 150]));
-    let mut s = session(&script);
+    let mut s = connection(&script);
     assert_eq!(
         lines(&mut s, "diag"),
         one("diagnostics: HC0.1.0 S21 E0 B1201 U42")
@@ -239,14 +239,14 @@ fn extension_commands_probe_once_then_talk() {
 
 #[test]
 fn extension_commands_say_what_the_controller_lacks() {
-    let mut s = session(&v1_version_script());
+    let mut s = connection(&v1_version_script());
     let (code, msg) = lines(&mut s, "counters").unwrap_err();
     assert_eq!(code, EXIT_PROTOCOL);
     assert!(msg.contains("plain v1 controller"), "{msg}");
     finish(s);
 
     // PEC and options, no arming, no link loss: nothing moves without its failsafe.
-    let mut s = session(&version_script(0x0001 | 0x0040));
+    let mut s = connection(&version_script(0x0001 | 0x0040));
     let (code, msg) = lines(&mut s, "arm").unwrap_err();
     assert_eq!(code, EXIT_PROTOCOL);
     assert!(msg.contains("lacks ARMING"), "{msg}");
@@ -273,7 +273,7 @@ fn telemetry_selects_every_field_then_watches() {
         script.push(Transaction::write(0x08, vec![0xE5]));
         script.push(Transaction::read(0x08, set(up)));
     }
-    let mut s = session(&script);
+    let mut s = connection(&script);
     let out = lines(&mut s, "telemetry --watch --count 3").unwrap();
     assert_eq!(out.len(), 4, "{out:?}");
     assert_eq!(
@@ -290,7 +290,7 @@ fn telemetry_selects_every_field_then_watches() {
 #[test]
 fn a_bus_error_is_exit_code_3_with_a_hint() {
     use embedded_hal::i2c::{ErrorKind, NoAcknowledgeSource};
-    let mut s = session(&[Transaction::write_read(0x08, vec![0xF0], vec![0])
+    let mut s = connection(&[Transaction::write_read(0x08, vec![0xF0], vec![0])
         .with_error(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address))]);
     let cmd = Cli::try_parse_from(["hull", "status"]).unwrap().command;
     let mut buf = Vec::new();
