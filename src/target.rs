@@ -314,6 +314,21 @@ const SLOT: usize = RawFrame::KEPT + 1;
 const RING: usize = (QUEUE + 1) * SLOT;
 const _: () = assert!(RING < 256);
 
+/// A three-byte write's last byte is a right PEC (with PEC framing; protocol v1 has none): the
+/// PEC of the whole write, its address byte included (`write_pec`), is then 0.
+#[inline(always)]
+fn pec_right(len: u8, write_pec: Pec) -> bool {
+    PEC && len == 3 && (cfg!(fuzzing) || write_pec.value() == 0)
+}
+
+/// What `wire::decode` makes `Command::EmergencyStop` of, from a write's first two bytes, its
+/// length and its PEC: `[FF, 00]`, or `[FF, 00, pec]` with its PEC right. The controller obeys
+/// it even when PEC is required and whatever its state.
+#[inline(always)]
+fn is_estop(first: u8, second: u8, len: u8, write_pec: Pec) -> bool {
+    first == u8::from(Code::EmergencyStop) && second == 0 && (len == 2 || pec_right(len, write_pec))
+}
+
 /// The offset of the slot after the one at `at` in the ring.
 #[inline(always)]
 const fn next_slot(at: u8) -> u8 {
@@ -896,11 +911,7 @@ impl Target {
         if len == 0 {
             return;
         }
-        // A three-byte frame's last byte is a right PEC (with `ext`; protocol v1 has no PEC
-        // framing). A closure, so it is only evaluated where the first bytes call for it (this
-        // runs in the board's interrupt).
         let write_pec = self.write_pec;
-        let pec_right = || PEC && len == 3 && (cfg!(fuzzing) || write_pec.value() == 0);
         // The frame was received into the ring's free slot: queuing it is storing its length
         // and moving the tail on.
         let tail = self.queue_tail;
@@ -913,17 +924,12 @@ impl Target {
             return;
         };
         let (first, second) = (slot[0], slot[1]);
-        let query = Query::accepted(first);
-        if let Some(q) = query {
-            if len <= 2 || pec_right() {
+        if let Some(q) = Query::accepted(first) {
+            if len <= 2 || pec_right(len, write_pec) {
                 self.selected = q;
             }
         }
-        // What `wire::decode` makes `Command::EmergencyStop` of: `[FF, 00]`, or `[FF, 00, pec]`
-        // when its PEC is right (the write's running PEC is 0, as for a query above). The
-        // controller obeys it even when PEC is required and whatever its state.
-        let estop =
-            first == u8::from(Code::EmergencyStop) && second == 0 && (len == 2 || pec_right());
+        let estop = is_estop(first, second, len, write_pec);
         slot[SLOT - 1] = len;
         if estop {
             self.estop = 1;
@@ -955,8 +961,7 @@ impl Target {
         let (first, second, len) = (image[0], image[1], image[SLOT - 1]);
         // As `close_write` judged it (this runs rarely: computed again, not passed).
         let k = if first == u8::from(Code::EmergencyStop) && len >= 2 {
-            let pec_right = PEC && len == 3 && (cfg!(fuzzing) || self.write_pec.value() == 0);
-            if second == 0 && (len == 2 || pec_right) {
+            if is_estop(first, second, len, self.write_pec) {
                 // A resume before it has no effect that lasts.
                 self.drop_overflow(kind::RESUME);
                 kind::ESTOP
@@ -1512,7 +1517,7 @@ mod tests {
         t.stop();
         assert!(t.take_estop());
         if PEC {
-            let pec = Pec::new().update_all(&[0x10, 0xFF, 0x00]).value();
+            let pec = crate::wire::pec::of_write(0x08, &[0xFF, 0x00]);
             write(&mut t, &[0xFF, 0x00, pec]);
             assert!(t.take_estop(), "FF 00 pec");
             // FF 00 with a wrong PEC: kept, to be rejected.
@@ -1523,7 +1528,7 @@ mod tests {
         let mut want: Vec<Vec<u8>> = (0..QUEUE as u8).map(|i| vec![0x20, i]).collect();
         if PEC {
             // The rejected one, then the last E-stop as it came.
-            let pec = Pec::new().update_all(&[0x10, 0xFF, 0x00]).value();
+            let pec = crate::wire::pec::of_write(0x08, &[0xFF, 0x00]);
             want.extend([vec![0xFF, 0x00, pec ^ 1], vec![0xFF, 0x00, pec]]);
         } else {
             want.push(vec![0xFF, 0x00]);
