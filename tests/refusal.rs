@@ -6,47 +6,13 @@
 
 use embedded_hal::i2c::{ErrorKind, ErrorType, I2c, NoAcknowledgeSource, Operation};
 use hull_controller::driver::HullController;
-use hull_controller::hw::{
-    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, ResetCause, Watchdog,
-};
-use hull_controller::scale::{AdcRaw, Duty};
+use hull_controller::hw::{Output, ResetCause};
 use hull_controller::target::{Direction, Responses, Target, QUEUE};
 use hull_controller::wire::LightMode;
 use hull_controller::{Config, Controller, Instant};
 
 mod common;
-use common::ADDR;
-
-#[derive(Default)]
-struct Board {
-    duty: [i16; 4],
-    out: [bool; 6],
-    /// Every change of an output, in order.
-    log: Vec<(Output, bool)>,
-}
-impl Motors for Board {
-    fn drive(&mut self, m: Motor, d: Duty) {
-        self.duty[m.index()] = d.get();
-    }
-}
-impl Outputs for Board {
-    fn set(&mut self, o: Output, on: bool) {
-        if self.out[o.index()] != on {
-            self.log.push((o, on));
-        }
-        self.out[o.index()] = on;
-    }
-}
-impl BatteryAdc for Board {
-    fn sample(&mut self) -> Option<AdcRaw> {
-        AdcRaw::new(443)
-    }
-}
-impl PositionSource for Board {}
-impl GpsSource for Board {}
-impl Watchdog for Board {
-    fn feed(&mut self) {}
-}
+use common::{Board, ADDR, RAW_12V};
 
 /// A board: the target as its I2C interrupt drives it, and a main loop that runs after each
 /// transaction unless it is held busy.
@@ -64,7 +30,10 @@ impl Bus {
         let mut b = Bus {
             target: Target::new(ADDR, Responses::ZERO),
             ctl: Controller::new(Config::DEFAULT, ResetCause::PowerOn).unwrap(),
-            board: Board::default(),
+            board: Board {
+                raw: RAW_12V,
+                ..Board::default()
+            },
             now: 0,
             busy: false,
             nacks: 0,
@@ -141,7 +110,7 @@ fn with_the_main_loop_busy_a_write_past_the_queue_is_refused_and_sent_again() {
     d.tracks_move_percent(40).unwrap();
     let mut bus = d.destroy();
     bus.busy = true;
-    bus.board.log.clear();
+    bus.board.changes.clear();
     let mut d = HullController::new(bus);
     // The queue takes QUEUE writes; the next is refused at its data byte.
     for _ in 0..QUEUE / 2 {
@@ -160,7 +129,7 @@ fn with_the_main_loop_busy_a_write_past_the_queue_is_refused_and_sent_again() {
     bus.busy = false;
     bus.pass();
     assert_eq!(
-        bus.board.log,
+        bus.board.changes,
         [
             (Output::Laser, true),
             (Output::FrontLight, true),
@@ -178,6 +147,6 @@ fn with_the_main_loop_busy_a_write_past_the_queue_is_refused_and_sent_again() {
     d.resume().unwrap();
     d.ir(true).unwrap();
     let bus = d.destroy();
-    assert!(bus.board.out[Output::Ir.index()]);
+    assert!(bus.board.levels[Output::Ir.index()]);
     assert!(!bus.ctl.estopped());
 }

@@ -98,6 +98,8 @@ pub struct Board {
     pub levels: [bool; 6],
     pub raw: u16,
     pub feeds: u32,
+    /// Every change of an output's level, in order.
+    pub changes: Vec<(Output, bool)>,
 }
 
 impl Motors for Board {
@@ -108,6 +110,9 @@ impl Motors for Board {
 
 impl Outputs for Board {
     fn set(&mut self, output: Output, on: bool) {
+        if self.levels[output.index()] != on {
+            self.changes.push((output, on));
+        }
         self.levels[output.index()] = on;
     }
 }
