@@ -159,6 +159,37 @@ impl Hull {
         Err(I2cError::CpuState(-3))
     }
 
+    /// Resumes and starts every motor (tracks +100 % and a turn, rotate −100 %, elevate
+    /// +100 %), each write then two main-loop passes; returns once all four duties are not 0
+    /// (the ramp and the thresholds take about 100 ms), with the bus cycles of one such write.
+    pub fn start_every_motor(&mut self) -> Result<u64, String> {
+        let mut write_len = 0;
+        for cmd in [
+            [0xFF, 0x01],
+            [0x20, 200],
+            [0x21, 150],
+            [0x10, 0],
+            [0x11, 200],
+        ] {
+            let t0 = self.avr.cycles();
+            self.write(&cmd)
+                .map_err(|e| format!("write {cmd:02x?}: {e:?}"))?;
+            write_len = self.avr.cycles() - t0;
+            self.settle(2).map_err(|e| format!("{e:?}"))?;
+        }
+        let mut waited = 0;
+        while self.outputs().duty.contains(&0) {
+            if waited == 1000 {
+                return Err(format!("motors start: {:?}", self.outputs()));
+            }
+            self.avr
+                .run_cycles(F_CPU as u64 / 1000)
+                .map_err(|e| format!("{e:?}"))?;
+            waited += 1;
+        }
+        Ok(write_len)
+    }
+
     /// From cycle `stop` (an `FF 00`'s STOP) until `until`: the cycles until every motor duty
     /// read 0, or an error that says what went wrong (never 0, or a duty back after 0).
     pub fn duties_zero_after(&mut self, stop: u64, until: u64) -> Result<u64, String> {

@@ -50,26 +50,6 @@ fn status(h: &mut Hull) -> u8 {
     r[0]
 }
 
-/// Resumes and starts every motor; returns once all four drive (the ramp and the thresholds
-/// take about 100 ms).
-fn motors_running(h: &mut Hull, what: &str) {
-    for cmd in [
-        [0xFF, 0x01],
-        [0x20, 200],
-        [0x21, 150],
-        [0x10, 0],
-        [0x11, 200],
-    ] {
-        w(h, &cmd);
-    }
-    let mut waited = 0;
-    while h.outputs().duty.contains(&0) {
-        assert!(waited < 1000, "{what}: motors start: {:?}", h.outputs());
-        h.avr.run_cycles(MS).unwrap();
-        waited += 1;
-    }
-}
-
 /// 0xF3, the counters (ext): written, then read once the main loop has rendered it.
 fn counters(h: &mut Hull) -> Vec<u8> {
     w(h, &[0xF3]);
@@ -146,12 +126,14 @@ fn bursts_then_estop_at_every_phase_of_the_motor_tick() {
             let mut worst = 0;
             for k in 3..=QUEUE {
                 let writes = burst_then_estop(k);
-                motors_running(&mut h, build);
+                h.start_every_motor()
+                    .unwrap_or_else(|e| panic!("{build}: {e}"));
                 let len = burst_cycles(&mut h, &writes);
                 let window = len + 600 * MS / 1000;
                 for p in 0..PHASES {
                     let what = format!("{build}, {scl} Hz, K = {k}, phase {p}");
-                    motors_running(&mut h, &what);
+                    h.start_every_motor()
+                        .unwrap_or_else(|e| panic!("{what}: {e}"));
                     let start = h.motor_tick_start().unwrap() + 20 * MS - len + p * window / PHASES;
                     h.avr
                         .run_cycles(start.saturating_sub(h.avr.cycles()))
@@ -192,12 +174,14 @@ fn bursts_then_estop_around_the_battery_pass() {
         for scl in SPEEDS {
             let mut h = boot(&elf, scl);
             let writes = burst_then_estop(QUEUE);
-            motors_running(&mut h, build);
+            h.start_every_motor()
+                .unwrap_or_else(|e| panic!("{build}: {e}"));
             let len = burst_cycles(&mut h, &writes);
             let window = len + 600 * MS / 1000;
             for p in 0..PHASES {
                 let what = format!("{build}, {scl} Hz, battery pass, phase {p}");
-                motors_running(&mut h, &what);
+                h.start_every_motor()
+                    .unwrap_or_else(|e| panic!("{what}: {e}"));
                 // The next battery check: the firmware's clock at the next multiple of 2 s.
                 let ms = (h.clock_cycles() / MS / 2000 + 1) * 2000;
                 let start = h.ms_cycle(ms) - len + p * window / PHASES;
@@ -228,7 +212,8 @@ fn every_write_of_a_burst_acts() {
     for (build, elf) in builds() {
         for scl in SPEEDS {
             let mut h = boot(&elf, scl);
-            motors_running(&mut h, build);
+            h.start_every_motor()
+                .unwrap_or_else(|e| panic!("{build}: {e}"));
             let len = burst_cycles(&mut h, &writes);
             for p in 0..24u64 {
                 let what = format!("{build}, {scl} Hz, phase {p}");
@@ -346,7 +331,8 @@ fn a_burst_longer_than_the_queue_is_refused_not_lost() {
             }
 
             // The queue full and the main loop busy: `FF 00` is taken and cuts the motors now.
-            motors_running(&mut h, &what);
+            h.start_every_motor()
+                .unwrap_or_else(|e| panic!("{what}: {e}"));
             h.write(&[0xFE, 30]).unwrap();
             h.avr.run_cycles(MS / 2).unwrap();
             let mut writes = burst_then_estop(QUEUE + 3);

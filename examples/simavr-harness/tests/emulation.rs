@@ -185,26 +185,10 @@ fn estop_worst_case_over_main_loop_phases_within_1_ms() {
     for scl in SPEEDS {
         let mut h = boot(scl);
         let mut worst = (0, 0);
-        let mut write_len = 0;
         for k in 0..ESTOP_PHASES {
-            for cmd in [
-                [0xFF, 0x01],
-                [0x20, 200],
-                [0x21, 150],
-                [0x10, 0],
-                [0x11, 200],
-            ] {
-                let t0 = h.avr.cycles();
-                h.write(&cmd).unwrap();
-                write_len = h.avr.cycles() - t0;
-                h.settle(2).unwrap();
-            }
-            let mut waited = 0;
-            while h.outputs().duty.contains(&0) {
-                assert!(waited < 1000, "{scl}: motors start: {:?}", h.outputs());
-                h.avr.run_cycles(MS).unwrap();
-                waited += 1;
-            }
+            let write_len = h
+                .start_every_motor()
+                .unwrap_or_else(|e| panic!("{scl}: {e}"));
             // the next motor tick begins 20 ms after this one
             let at = h.motor_tick_start().unwrap() + 20 * MS - ESTOP_FROM + k * ESTOP_STEP;
             h.avr.run_cycles(at - write_len - h.avr.cycles()).unwrap();
