@@ -6,29 +6,15 @@
 
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { Hull, MS, US } from '../src/hull.js';
+import { MS, US } from '../src/hull.js';
 import { write } from '../src/bus.js';
 import { systickAt, nextMultiple, sendEndingAt, writeDuration } from '../src/phase.js';
+import { boot, w, status, STATUS_ESTOP, ESTOP_BUDGET_NS } from '../src/testing.js';
 
 const ADDR = 0x08;
 const SPEEDS = [100_000, 400_000];
-const STATUS_ESTOP = 0x80;
-/** FF 00's STOP -> every motor pin low (this board's budget, as test/firmware.test.js). */
-const ESTOP_BUDGET_NS = 20 * US;
 /** The motor tick's pass and the battery check's take about 40 µs: the burst sweeps past it. */
 const PASS_NS = 40 * US;
-
-function boot(hz) {
-  const h = new Hull({ hz });
-  h.boot();
-  return h;
-}
-
-function w(h, bytes) {
-  const r = h.write(bytes);
-  assert.equal(r.nack, null, `write ${bytes.map((b) => b.toString(16))} ACKed`);
-  h.settle();
-}
 
 /** Resume and start every motor; returns once every motor pin toggles. */
 function motorsRunning(h) {
@@ -63,9 +49,7 @@ function check(h, k, stopNs, what) {
   assert.notEqual(zero, null, `${what}: every motor pin low after FF 00`);
   assert.ok(zero - stop <= ESTOP_BUDGET_NS, `${what}: motors low ${(zero - stop) / US} µs after the STOP`);
   h.settle();
-  const st = h.writeRead([0xf0], 1);
-  h.settle();
-  assert.ok(st.data[0] & STATUS_ESTOP, `${what}: E-stop latched`);
+  assert.ok(status(h) & STATUS_ESTOP, `${what}: E-stop latched`);
   return zero - stop;
 }
 

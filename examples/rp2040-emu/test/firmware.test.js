@@ -4,37 +4,17 @@
 
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { Hull, MS, US } from '../src/hull.js';
+import { MS, US } from '../src/hull.js';
 import { write, read, writeRead } from '../src/bus.js';
 import { systickAt, nextMultiple, sendEndingAt, phases } from '../src/phase.js';
+import { boot, w, status, STATUS_ESTOP, ESTOP_BUDGET_NS } from '../src/testing.js';
 
 const ADDR = 0x08;
 const SPEEDS = [100_000, 400_000];
-const STATUS_ESTOP = 0x80;
-/** docs/protocol.md §3's budget for this board (issue 17): FF 00's STOP -> every motor pin low. */
-export const ESTOP_BUDGET_NS = 20 * US;
 /** Error code "watchdog reset" (docs/protocol.md §3), in 0xEF byte 14. */
 const ERR_WATCHDOG = 7;
 /** `ResetCause::Watchdog` as 0xF3 reports it (byte 25). */
 const CAUSE_WATCHDOG = 3;
-
-function boot(hz) {
-  const h = new Hull({ hz });
-  h.boot();
-  return h;
-}
-
-function w(h, bytes) {
-  const r = h.write(bytes);
-  assert.equal(r.nack, null, `write ${bytes.map((b) => b.toString(16))} ACKed`);
-  h.settle();
-}
-
-function status(h) {
-  const r = h.writeRead([0xf0], 1);
-  h.settle();
-  return r.data[0];
-}
 
 /** Every motor running at full speed (tracks +100 %, rotate +100 %, elevate -100 %). */
 function motorsFull(h) {
