@@ -471,30 +471,48 @@ fn main() {
     );
     println!("| fits the ATmega328P: flash beside Optiboot; static RAM + stack high-water | ≤ {DEVICE_FLASH} B; ≤ {DEVICE_RAM} B | {flash} B; {used} B | | {d_ok} |");
     let (a, b) = (&speeds[0], &speeds[1]);
-    let i_ok = check(
-        "isr",
-        a.isr_avg_worst <= ISR_BUDGET && b.isr_avg_worst <= ISR_BUDGET,
-        format!(
-            "TWI ISR average per transaction {:.1} / {:.1} cycles > {ISR_BUDGET}",
-            a.isr_avg_worst, b.isr_avg_worst
-        ),
-    );
-    println!(
-        "| TWI ISR cycles per interrupt, averaged over a transaction (worst transaction) | ≤ {ISR_BUDGET} | {:.1} | {:.1} | {i_ok} |",
-        a.isr_avg_worst, b.isr_avg_worst
-    );
+    // The interrupt-average and stretch rows, for spaced traffic (no prefix) and for
+    // back-to-back traffic: the same measure and budget under a key of their own.
+    let isr_row = |check: &mut dyn FnMut(&'static str, bool, String) -> &'static str,
+                   key,
+                   prefix: &str,
+                   x: f64,
+                   y: f64| {
+        let ok = check(
+            key,
+            x <= ISR_BUDGET && y <= ISR_BUDGET,
+            format!(
+                "{prefix}TWI ISR average per transaction {x:.1} / {y:.1} cycles > {ISR_BUDGET}"
+            ),
+        );
+        println!(
+            "| {prefix}TWI ISR cycles per interrupt, averaged over a transaction (worst transaction) | ≤ {ISR_BUDGET} | {x:.1} | {y:.1} | {ok} |"
+        );
+    };
+    isr_row(&mut check, "isr", "", a.isr_avg_worst, b.isr_avg_worst);
     println!("| TWI ISR cycles per interrupt, all transactions / longest single run | | {:.1} / {} | {:.1} / {} | |", a.isr_avg_all, a.isr_max, b.isr_avg_all, b.isr_max);
-    let s_ok = check(
+    let stretch_row = |check: &mut dyn FnMut(&'static str, bool, String) -> &'static str,
+                       key,
+                       prefix: &str,
+                       (x, xs): (u64, u8),
+                       (y, ys): (u64, u8)| {
+        let ok = check(
+            key,
+            x <= STRETCH_BUDGET && y <= STRETCH_BUDGET,
+            format!(
+                "{prefix}max SCL stretch {x} (status 0x{xs:02X}) / {y} (status 0x{ys:02X}) cycles > {STRETCH_BUDGET}"
+            ),
+        );
+        println!(
+            "| {prefix}max SCL stretch, cycles (TWI status) | ≤ {STRETCH_BUDGET} | {x} (0x{xs:02X}) | {y} (0x{ys:02X}) | {ok} |"
+        );
+    };
+    stretch_row(
+        &mut check,
         "stretch",
-        a.stretch_max <= STRETCH_BUDGET && b.stretch_max <= STRETCH_BUDGET,
-        format!(
-            "max SCL stretch {} (status 0x{:02X}) / {} (status 0x{:02X}) cycles > {STRETCH_BUDGET}",
-            a.stretch_max, a.stretch_status, b.stretch_max, b.stretch_status
-        ),
-    );
-    println!(
-        "| max SCL stretch, cycles (TWI status) | ≤ {STRETCH_BUDGET} | {} (0x{:02X}) | {} (0x{:02X}) | {s_ok} |",
-        a.stretch_max, a.stretch_status, b.stretch_max, b.stretch_status
+        "",
+        (a.stretch_max, a.stretch_status),
+        (b.stretch_max, b.stretch_status),
     );
     let e_ok = check(
         "estop",
@@ -513,29 +531,19 @@ fn main() {
         a.transactions, b.transactions
     );
     let (ab, bb) = (&a.b2b, &b.b2b);
-    let bi_ok = check(
+    isr_row(
+        &mut check,
         "b2b-isr",
-        ab.isr_avg_worst <= ISR_BUDGET && bb.isr_avg_worst <= ISR_BUDGET,
-        format!(
-            "back to back: TWI ISR average per transaction {:.1} / {:.1} cycles > {ISR_BUDGET}",
-            ab.isr_avg_worst, bb.isr_avg_worst
-        ),
+        "back to back: ",
+        ab.isr_avg_worst,
+        bb.isr_avg_worst,
     );
-    println!(
-        "| back to back: TWI ISR cycles per interrupt, averaged over a transaction (worst transaction) | ≤ {ISR_BUDGET} | {:.1} | {:.1} | {bi_ok} |",
-        ab.isr_avg_worst, bb.isr_avg_worst
-    );
-    let bs_ok = check(
+    stretch_row(
+        &mut check,
         "b2b-stretch",
-        ab.stretch_max <= STRETCH_BUDGET && bb.stretch_max <= STRETCH_BUDGET,
-        format!(
-            "back to back: max SCL stretch {} (status 0x{:02X}) / {} (status 0x{:02X}) cycles > {STRETCH_BUDGET}",
-            ab.stretch_max, ab.stretch_status, bb.stretch_max, bb.stretch_status
-        ),
-    );
-    println!(
-        "| back to back: max SCL stretch, cycles (TWI status) | ≤ {STRETCH_BUDGET} | {} (0x{:02X}) | {} (0x{:02X}) | {bs_ok} |",
-        ab.stretch_max, ab.stretch_status, bb.stretch_max, bb.stretch_status
+        "back to back: ",
+        (ab.stretch_max, ab.stretch_status),
+        (bb.stretch_max, bb.stretch_status),
     );
     let br_ok = check(
         "refused",
