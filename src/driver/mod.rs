@@ -68,6 +68,29 @@
 //! its periodic work for good on an unknown code (docs/protocol.md §9), 0xF2 included; do not
 //! probe a controller that may run it.
 //!
+//! A probe, then an extension command (extension queries take a `DelayNs` for the short wait
+//! they may need, see below):
+//!
+//! ```rust
+//! use hull_controller::driver::{Error, HullController};
+//! use hull_controller::wire::response::Capabilities;
+//! # use embedded_hal_mock::eh1::i2c::{Mock, Transaction};
+//! # struct NoDelay;
+//! # impl embedded_hal::delay::DelayNs for NoDelay { fn delay_ns(&mut self, _: u32) {} }
+//! # let i2c = Mock::new(&[
+//! #     Transaction::write(0x08, vec![0xF2]),
+//! #     Transaction::read(0x08, vec![0xF2, b'H', b'C', 0, 1, 0, 1, 0xFF, 0x01]),
+//! #     Transaction::write(0x08, vec![0x61, 0xF4, 0x01, 0x8E]),
+//! # ]);
+//! # let mut delay = NoDelay;
+//! let mut hull = HullController::new(i2c);
+//! let version = hull.probe(&mut delay)?.expect("an extended controller");
+//! assert!(version.capabilities.contains(Capabilities::LINK_LOSS));
+//! hull.set_link_timeout_ms(500)?; // failsafe after 500 ms without a valid frame
+//! # hull.destroy().done();
+//! # Ok::<(), Error<embedded_hal::i2c::ErrorKind>>(())
+//! ```
+//!
 //! **Extension queries** are two transactions. The controller renders extension responses
 //! into one buffer once its main loop has seen the query's write (an 8-bit MCU cannot
 //! pre-render them all), so the driver writes the query, ends it with STOP, and then reads
