@@ -127,7 +127,7 @@ if [ "$mode" = update ] && [ $# -eq 1 ]; then
   (cd examples/rp2040 && cargo build --release)
   rp2040_size > target/perf/rp2040.txt
   # As scripts/test.sh runs it (the same allowed budgets: the table says which).
-  (cd examples/rp2040-emu && RP2040_BUDGET_ALLOW=${RP2040_BUDGET_ALLOW-rd_req} node bin/report.js) \
+  (cd examples/rp2040-emu && RP2040_BUDGET_ALLOW=${RP2040_BUDGET_ALLOW-} node bin/report.js) \
     > target/perf/rp2040-emu.txt || true
   AVR_BUDGET_GATE=0 bash scripts/avr-report.sh report > target/perf/avr-report.txt
   set -- "$mode" target/perf/avr-report.txt target/perf/rp2040.txt target/perf/rp2040-emu.txt

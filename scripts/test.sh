@@ -103,9 +103,9 @@ if want boards; then
   bash scripts/perf-doc.sh rp2040-size | tee target/perf/rp2040.txt
   say "RP2040 firmware in rp2040js: I2C target model tests, emulation suite, budget report"
   # RP2040_BUDGET_ALLOW lists budgets the report may print as missed without failing (default:
-  # rd_req, the one the board does not meet yet); empty gates them all.
+  # none: every budget is gated).
   (cd examples/rp2040-emu && node --test test/)
-  (cd examples/rp2040-emu && RP2040_BUDGET_ALLOW=${RP2040_BUDGET_ALLOW-rd_req} node bin/report.js) \
+  (cd examples/rp2040-emu && RP2040_BUDGET_ALLOW=${RP2040_BUDGET_ALLOW-} node bin/report.js) \
     | tee target/perf/rp2040-emu.txt
   say "ATmega328P firmware and simavr harness: rustfmt, harness clippy"
   (cd examples/atmega328p && cargo +stable fmt -- --check)

@@ -767,6 +767,35 @@ impl Target {
         self.abandon();
     }
 
+    /// For a board whose peripheral NACKs as [`Target::acks_next`] asks but does not say
+    /// whether the master sent the byte it NACKed (the RP2040's I2C with
+    /// `IC_SLV_DATA_NACK_ONLY`: a NACKed byte is not stored and raises nothing). Call it when
+    /// the open write ends (its STOP, a repeated START, or the next write's first byte),
+    /// before [`Target::stop`] or [`Target::start`].
+    ///
+    /// A write refused after its first byte whose first byte is not a frame on its own (a
+    /// query code or the read pointer 0x00 is one) must have had a data byte, which was
+    /// NACKed: the write is refused as by [`Target::refused`], and this returns true. In
+    /// every other case nothing changes, and the write closes with the bytes that were
+    /// acknowledged. The one write it cannot tell apart is a command code written alone
+    /// (a malformed one-byte frame) while the queue is full: it counts as refused, not
+    /// rejected.
+    pub fn unreported_nack(&mut self) -> bool {
+        if self.phase != Phase::Writing || !self.refuse || self.rx_len != 1 {
+            return false;
+        }
+        let first = self
+            .queue
+            .get(self.queue_tail as usize)
+            .copied()
+            .unwrap_or(0);
+        if first == 0 || Query::accepted(first).is_some() {
+            return false;
+        }
+        self.refused();
+        true
+    }
+
     /// Whether the next data byte of the open write is to be acknowledged. A board asks after
     /// every [`Target::start`] and [`Target::write`] of a write, and NACKs the next byte when
     /// this is false (the AVR TWI clears TWEA; the RP2040's I2C sets `IC_SLV_DATA_NACK_ONLY`);
@@ -796,6 +825,23 @@ impl Target {
     #[inline(always)]
     pub fn peek_read(&self) -> u8 {
         self.byte_at(self.read_at, self.read_pec)
+    }
+
+    /// The first byte a plain read (START, then our address with R) would serve if it opened
+    /// now: the selected response's first byte, or, for an empty one, its PEC. A board can
+    /// load it into its transmitter the moment the read request comes, and open the read
+    /// ([`Target::start`]) after releasing the clock. It changes when a transaction closes
+    /// and when a snapshot is switched in ([`Target::flip`], [`Target::install`]): ask again
+    /// after each.
+    pub fn first_read_byte(&self) -> u8 {
+        let (off, len) = self.span(self.selected);
+        if len != 0 {
+            self.served(off)
+        } else if PEC {
+            self.address_pecs[1].value()
+        } else {
+            0
+        }
     }
 
     /// The byte a read serves at index `i` of the served snapshot, with `pec` the read's PEC so
@@ -1498,6 +1544,78 @@ mod tests {
             write(&mut t, &[0x20, i]);
         }
         t
+    }
+
+    #[test]
+    fn first_read_byte_is_what_a_plain_read_serves_first() {
+        let mut t = Target::new(0x08, snapshot());
+        for code in 0..=255u8 {
+            write(&mut t, &[code]);
+            for _ in 0..3 {
+                let expected = t.first_read_byte();
+                assert_eq!(read(&mut t, 1)[0], expected, "after a write of {code:#04x}");
+            }
+            // A switched-in snapshot (another one, then the first again).
+            let mut other = snapshot();
+            other.status = Status::CANNON_READY;
+            #[cfg(feature = "ext")]
+            {
+                other.ext_len = 0; // an empty response: its PEC comes first
+            }
+            t.install(&other);
+            let expected = t.first_read_byte();
+            assert_eq!(
+                read(&mut t, 1)[0],
+                expected,
+                "after a flip, {code:#04x} selected"
+            );
+            t.install(&snapshot());
+        }
+    }
+
+    /// A board that cannot see its NACKs: the write's acknowledged bytes, then its end.
+    fn unreported(t: &mut Target, acked: &[u8]) -> bool {
+        t.start(Direction::Write);
+        for &b in acked {
+            t.write(b);
+        }
+        let refused = t.unreported_nack();
+        t.stop();
+        refused
+    }
+
+    #[test]
+    fn an_unreported_nack_refuses_a_command_cut_after_its_code() {
+        let mut t = full();
+        // `30 01` with its data byte NACKed: the peripheral stored only the code.
+        assert!(unreported(&mut t, &[0x30]));
+        assert_eq!(t.take_notes().refused, 1);
+        // A query code alone is a whole frame: selected, as on any board.
+        assert!(!unreported(&mut t, &[0xE0]));
+        assert_eq!(t.selected(), Query::Battery);
+        // The read pointer alone, and what an E-stop needs, are never refused.
+        assert!(!unreported(&mut t, &[0x00]));
+        assert!(!unreported(&mut t, &[0xFF, 0x00]));
+        assert!(t.take_estop());
+        assert_eq!(t.take_notes().refused, 0);
+        // With room in the queue nothing is refused, whatever the write.
+        let mut t = Target::new(0x08, snapshot());
+        assert!(!unreported(&mut t, &[0x30]));
+        assert_eq!(t.take_frame(), Some(RawFrame::new(&[0x30])));
+        // The queued frames, then the E-stop: nothing acknowledged was lost.
+        let mut t = full();
+        assert!(unreported(&mut t, &[0x20]));
+        assert!(!unreported(&mut t, &[0xFF, 0x00]));
+        let mut n = 0;
+        while let Some(f) = t.take_frame() {
+            if n < QUEUE as u8 {
+                assert_eq!(f.kept(), [0x20, n]);
+            } else {
+                assert_eq!(f.kept()[..2], [0xFF, 0x00]);
+            }
+            n += 1;
+        }
+        assert_eq!(n as usize, QUEUE + 1);
     }
 
     fn take_all(t: &mut Target) -> Vec<Vec<u8>> {

@@ -129,6 +129,8 @@ export class Chip {
     this.fault = null;
     /** When set, the main loop spins at the end of its pass (a stall), until a reset. */
     this.stallMainLoop = false;
+    /** Until this global time (ns) the main loop spins at the end of its pass (`busyMainLoop`). */
+    this.busyUntilNs = 0;
     this.start(0, 0x100 /* CHIP_RESET.HAD_POR */);
   }
 
@@ -298,10 +300,13 @@ export class Chip {
       }
       const pc = core.PC;
       if (core.IPSR === 0 && pc >= FLASH_BASE && rp.flash16[(pc - FLASH_BASE) >> 1] === WFE) {
-        if (this.stallMainLoop) {
+        const busy = now < this.busyUntilNs;
+        if (this.stallMainLoop || busy) {
           // A hung main loop: it spins here (interrupts are still taken), never to pass
-          // again. Nothing changes until the next peripheral event: skip to it.
+          // again (or, busy, not before `busyUntilNs`). Nothing changes until the next
+          // peripheral event: skip to it.
           let dt = Math.max(16, untilNs - now);
+          if (busy) dt = Math.min(dt, Math.max(16, this.busyUntilNs - now));
           if (clock.nextAlarm) dt = Math.min(dt, Math.max(16, clock.nextAlarm.nanos - clock.nanos));
           clock.tick(dt);
           if (core.pendingSystick) core.interruptsUpdated = true;
@@ -314,6 +319,14 @@ export class Chip {
       clock.tick((cycles * 1e9) / rp.clkSys);
       if (core.pendingSystick) core.interruptsUpdated = true;
     }
+  }
+
+  /**
+   * Keeps the main loop busy for `ns` from now: it spins at the end of its pass, as if its
+   * work took that long, while interrupts are still taken (frames pile up in the queue).
+   */
+  busyMainLoop(ns) {
+    this.busyUntilNs = this.now + ns;
   }
 
   /** Runs for `ns` nanoseconds. */

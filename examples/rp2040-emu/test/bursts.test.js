@@ -1,8 +1,9 @@
 // Traffic as a teleop master sends it (docs/protocol.md §1, §3), on the RP2040 firmware at 100
 // and 400 kHz: bursts of 3 to 8 writes back to back, then `FF 00`, at 48 phases around the
 // motor tick's pass and 8 around the battery check's; no write is refused, every motor pin is
-// low within the E-stop budget, and the E-stop is latched. (A write the frame queue cannot
-// take is not refused by this board yet: examples/rp2040/README.md.)
+// low within the E-stop budget, and the E-stop is latched. And a burst longer than the frame
+// queue while the main loop is busy: the writes it cannot take are refused on the bus (their
+// data byte NACKed), none acknowledged and lost; `FF 00` is never refused.
 
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
@@ -12,6 +13,10 @@ import { systickAt, nextMultiple, sendEndingAt, writeDuration } from '../src/pha
 import { boot, w, status, STATUS_ESTOP, ESTOP_BUDGET_NS } from '../src/testing.js';
 
 const ADDR = 0x08;
+/** The core's frame queue (`hull_controller::target::QUEUE`). */
+const QUEUE = 8;
+/** 0xF3's writes-refused counter, bytes 23-24 (docs/protocol.md §7). */
+const F3_REFUSED = 23;
 const SPEEDS = [100_000, 400_000];
 /** The motor tick's pass and the battery check's take about 40 µs: the burst sweeps past it. */
 const PASS_NS = 40 * US;
@@ -79,5 +84,66 @@ for (const hz of SPEEDS) {
       const ms = nextMultiple(h, 2000);
       check(h, 8, systickAt(h, ms) + start + len, `battery, phase ${j}`);
     }
+  });
+}
+
+/** 0xF3, the counters: written, then read once the main loop has rendered it. */
+function counters(h) {
+  w(h, [0xf3]);
+  const c = h.read(27).data;
+  h.settle();
+  assert.equal(c[0], 0xf3, `0xF3: ${c}`);
+  return c;
+}
+
+for (const hz of SPEEDS) {
+  test(`a burst longer than the queue, the main loop busy: refused on the bus, none lost (${hz / 1000} kHz)`, () => {
+    const h = boot(hz);
+    const taken = [[0x40, 1], [0x41, 1], [0x30, 1], [0x31, 1], [0x20, 150], [0x21, 130], [0x10, 60], [0x11, 160]];
+    const refused = [[0x40, 0], [0x41, 0], [0x30, 0], [0x20, 100]];
+    assert.equal(taken.length, QUEUE);
+    h.chip.busyMainLoop(30 * MS);
+    h.runFor(MS / 2);
+    const rs = h.transact([...taken, ...refused].map((b) => write(ADDR, b)));
+    rs.forEach((r, i) => {
+      if (i < QUEUE) assert.equal(r.nack, null, `write ${i} refused`);
+      else assert.deepEqual(r.nack, { segment: 0, byte: 1 }, `write ${i} (queue full) not refused at its data byte`);
+    });
+    // Back: the taken writes acted, the refused ones did not.
+    h.runFor(40 * MS);
+    h.settle();
+    let o = h.outputs();
+    assert.ok(o.level[0] && o.level[1] && o.level[3] && o.level[4], `laser, IR, both lights on, none turned off: ${o.level}`);
+    const all = h.writeRead([0xef], 16).data;
+    h.settle();
+    const pct = (i) => (all[i] << 24) >> 24;
+    assert.ok(pct(8) > 0 && pct(10) < 0 && pct(11) > 0, `the taken speeds are ramping: ${all}`);
+    // The master retries what was refused: taken and obeyed.
+    for (const b of refused) w(h, b);
+    h.runFor(5 * MS);
+    h.settle();
+    o = h.outputs();
+    assert.ok(!o.level[0] && o.level[1] && !o.level[3] && !o.level[4], `the retried writes acted: ${o.level}`);
+    const c = counters(h);
+    assert.equal(c[F3_REFUSED] | (c[F3_REFUSED + 1] << 8), refused.length, `0xF3: refused counted: ${c}`);
+
+    // The queue full and the main loop busy: `FF 00` is taken and cuts the motors now.
+    motorsRunning(h);
+    h.chip.busyMainLoop(30 * MS);
+    h.runFor(MS / 2);
+    const more = burst(QUEUE + 3).slice(0, QUEUE + 3);
+    const mr = h.transact(more);
+    assert.ok(mr.slice(0, QUEUE).every((r) => r.nack === null), 'the first QUEUE writes taken');
+    assert.ok(mr.slice(QUEUE).every((r) => r.nack !== null), 'the rest refused, the queue full');
+    assert.ok(h.outputs().duty.every((d) => d !== 0), 'still running');
+    const [e] = h.transact([write(ADDR, [0xff, 0x00])]);
+    assert.equal(e.nack, null, 'FF 00 refused with the queue full');
+    h.runFor(ESTOP_BUDGET_NS);
+    assert.deepEqual(h.outputs().duty, [0, 0, 0, 0], 'the motors cut within the E-stop budget, the main loop still busy');
+    // Everything queued before it acts first, then the E-stop holds.
+    h.runFor(40 * MS);
+    h.settle();
+    assert.deepEqual(h.outputs().duty, [0, 0, 0, 0], 'latched');
+    assert.ok(status(h) & STATUS_ESTOP, 'E-stop latched');
   });
 }

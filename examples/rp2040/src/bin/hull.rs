@@ -54,13 +54,12 @@ use hal::adc::AdcPin;
 use hal::clocks::Clock;
 use hal::gpio::{bank0, DynPinId, FunctionI2C, FunctionSioInput, FunctionSioOutput, Pin};
 use hal::gpio::{PullDown, PullNone, PullUp};
-use hal::i2c::peripheral::Event;
 use hal::pac::{self, interrupt};
 use hal::pwm::{FreeRunning, Pwm3, Pwm4, Slice};
 
 use hull_controller::hw::{self, Motor, Output, ResetCause};
 use hull_controller::scale::{AdcRaw, AdcScale, Duty};
-use hull_controller::target::{Direction, ReadNotes, Target, SNAPSHOT};
+use hull_controller::target::{Direction, ReadNotes, Target};
 use hull_controller::{Config, Controller, Instant};
 
 /// The second-stage bootloader for the Pico's W25Q16JV flash (boot ROM → XIP setup).
@@ -88,9 +87,6 @@ const ADC_SCALE: AdcScale = match AdcScale::with_resolution(ADC_BITS, ADC_VREF_M
     None => panic!("battery divider out of AdcScale's range"),
 };
 
-/// Bytes of the response snapshot staged per critical section (see the main loop).
-const STAGE_BYTES: usize = 2;
-
 /// The spec's configuration (spec §8, docs/protocol.md) with this board's ADC scale.
 const CONFIG: Config = Config {
     adc_scale: ADC_SCALE,
@@ -110,7 +106,8 @@ const PWM_DIV_FRAC: u8 = 8;
 
 type Sda = Pin<bank0::Gpio4, FunctionI2C, PullUp>;
 type Scl = Pin<bank0::Gpio5, FunctionI2C, PullUp>;
-/// I2C0 in peripheral (target) mode, reporting rp2040-hal's `i2c::peripheral::Event`s.
+/// I2C0 in peripheral (target) mode, as rp2040-hal sets it up (the interrupt then works on
+/// its registers: [`Bus::serve`]).
 type I2cTarget = hal::I2C<pac::I2C0, (Sda, Scl), hal::i2c::Peripheral>;
 type OutPin = Pin<DynPinId, FunctionSioOutput, PullDown>;
 type BatteryPin = AdcPin<Pin<bank0::Gpio26, FunctionSioInput, PullNone>>;
@@ -177,11 +174,15 @@ struct Bus {
     /// section, so the interrupt never sees it).
     i2c: Option<I2cTarget>,
     target: Target,
-    /// A START was seen; the next transfer tells its direction (the HAL reports the direction
-    /// with the first byte, the core wants it with the start).
-    start: bool,
-    /// A repeated START opened a read (see `serve`) that no transfer has confirmed yet.
-    read_opened: bool,
+    /// The target has a read open: opened by a repeated START or a read request, closed by
+    /// the STOP or the next write's first byte.
+    reading: bool,
+    /// `IC_SLV_DATA_NACK_ONLY` is set: the open write's next data byte is NACKed, as
+    /// `Target::acks_next` asked. Cleared when that write ends.
+    nacking: bool,
+    /// The byte the next read request is answered with, before anything else is done
+    /// ([`Bus::ready`]).
+    next: u8,
 }
 
 static BUS: Mutex<RefCell<Option<Bus>>> = Mutex::new(RefCell::new(None));
@@ -193,19 +194,25 @@ fn with_bus<R>(f: impl FnOnce(&mut Bus) -> R) -> Option<R> {
 
 /// I2C0 as a target at the configured address.
 fn target_mode(i2c0: pac::I2C0, sda: Sda, scl: Scl, resets: &mut pac::RESETS) -> I2cTarget {
+    // The HAL sets the block up (target mode at the address, FIFO thresholds 0, SCL held when
+    // the RX FIFO is full); the interrupt below then works on the registers themselves.
     let i2c = hal::I2C::new_peripheral_event_iterator(i2c0, sda, scl, resets, CONFIG.address);
-    // The HAL unmasks START_DET too. START_DET is set by every START on the bus, addressed
-    // to us or not, and the HAL's event iterator consumes it only when idle: a repeated
-    // START of another device's transaction would keep the interrupt firing until that
-    // transaction's STOP. The iterator reads the raw status, so it still reports `Start`;
-    // it just does so on the next RX, read-request or STOP interrupt. RESTART_DET (a repeated
-    // START while we are addressed) interrupts, so that the read of a write-then-read opens
-    // while the master sends its address byte (see `Bus::serve`).
+    // SAFETY: this runs before the I2C interrupt is unmasked, or in the main loop's critical
+    // section that re-initialises the block; IC_INTR_MASK and IC_ACK_GENERAL_CALL are written
+    // nowhere else.
+    let regs = unsafe { &*pac::I2C0::ptr() };
+    // No general call (the Nano's TWI does not answer one either): a write to address 0 is
+    // not ours.
+    regs.ic_ack_general_call()
+        .write(|w| w.ack_gen_call().disabled());
+    // Bytes received, a read request, STOP and repeated START (START_DET is set by every
+    // START on the bus, ours or not, and is not needed: a write's first byte carries
+    // FIRST_DATA_BYTE). In this register a field's `disabled` means "mask disabled", i.e.
+    // the flag interrupts.
     //
-    // SAFETY: IC_INTR_MASK only selects which flags raise I2C0_IRQ; no other code writes it.
-    // In this register a field's `disabled` means "mask disabled", i.e. the flag interrupts.
+    // SAFETY: as above.
     unsafe {
-        (*pac::I2C0::ptr()).ic_intr_mask().write_with_zero(|w| {
+        regs.ic_intr_mask().write_with_zero(|w| {
             w.m_rd_req().disabled();
             w.m_rx_full().disabled();
             w.m_stop_det().disabled();
@@ -216,88 +223,194 @@ fn target_mode(i2c0: pac::I2C0, sda: Sda, scl: Scl, resets: &mut pac::RESETS) ->
     i2c
 }
 
+/// Bytes the TX FIFO holds (RP2040 datasheet, I2C, `IC_TX_BUFFER_DEPTH`).
+const TX_FIFO: u8 = 16;
+
+/// IC_RAW_INTR_STAT bits (RP2040 datasheet, I2C, `IC_RAW_INTR_STAT`).
+const RX_FULL: u32 = 1 << 2;
+const RD_REQ: u32 = 1 << 5;
+const STOP_DET: u32 = 1 << 9;
+const RESTART_DET: u32 = 1 << 12;
+
 impl Bus {
-    /// Moves bytes between I2C0's FIFOs and the target until the peripheral has no event.
-    /// No decoding, formatting or output update happens here, with one exception: after an
-    /// event that closed a write the core flags as an Emergency Stop, `motors` go to 0.
-    fn serve(&mut self, mut motors: Option<&mut MotorPwm>) {
-        let Some(i2c) = self.i2c.as_mut() else {
+    /// Moves bytes between I2C0's FIFOs and the target until the peripheral has nothing
+    /// more, working on the block's registers (RP2040 datasheet §4.3, "Slave Mode
+    /// Operation"). No decoding, formatting or output update happens here, with one
+    /// exception: after a write closes that the core flags as an Emergency Stop, the motors
+    /// go to 0 ([`estop`]).
+    ///
+    /// The block reports STOP and repeated START as flags, apart from the bytes in its RX
+    /// FIFO, so what happened in which order is read from the bytes: every write's first
+    /// byte carries FIRST_DATA_BYTE, and a read request holds SCL until it is served, so
+    /// nothing follows it until then. In each round: the bytes received first (they may be
+    /// the write part of a write-then-read), then a STOP (set together with a read request,
+    /// it ended an earlier transaction), then a repeated START, then a read request.
+    fn serve(&mut self, cs: critical_section::CriticalSection) {
+        if self.i2c.is_none() {
             return;
-        };
-        while let Some(event) = i2c.next_event() {
-            match event {
-                Event::Start => self.start = true,
-                Event::Restart => {
-                    // In this protocol the transfer after a repeated START is the read of a
-                    // write-then-read: the write closes and the read opens now, while the
-                    // master sends the address byte, rather than while it waits (SCL held)
-                    // for the first byte. Should a write follow instead, it opens as one.
-                    self.start = false;
-                    self.target.start(Direction::Read);
-                    self.read_opened = true;
-                }
-                Event::TransferWrite => {
-                    let opened = core::mem::take(&mut self.read_opened);
-                    if core::mem::take(&mut self.start) || opened {
-                        self.target.start(Direction::Write);
-                    }
-                    for byte in &mut *i2c {
-                        self.target.write(byte);
-                    }
-                }
-                Event::TransferRead => {
-                    if core::mem::take(&mut self.start) {
-                        self.target.start(Direction::Read);
-                    }
-                    self.read_opened = false;
-                    // The master waits (SCL held low) until the first byte is in the TX FIFO;
-                    // `write` also clears the read request, which releases the clock.
-                    let first = self.target.peek_read();
-                    if i2c.write(&[first]) == 1 {
-                        self.target.advance_read();
-                    }
-                    // Then fill the FIFO while the master clocks that byte out (22 µs at
-                    // 400 kHz), so the rest of the response and its PEC go out without
-                    // another stretch. Bytes the master does not read are discarded by the
-                    // peripheral at the end of the transfer (RP2040 datasheet §4.3.10.3,
-                    // "bulk transfers"); past the PEC the target serves 0x00.
-                    let mut more = [0u8; 15];
-                    let n = usize::from(i2c.tx_fifo_available()).min(more.len());
-                    for slot in more.iter_mut().take(n) {
-                        *slot = self.target.peek_read();
-                        self.target.advance_read();
-                    }
-                    i2c.write(&more[..n]);
-                }
-                Event::Stop => {
-                    self.start = false;
-                    self.read_opened = false;
-                    self.target.stop();
-                }
+        }
+        // SAFETY: the block is set up while `i2c` is `Some`; only this interrupt reads and
+        // clears its FIFOs and flags (the main loop only replaces it, in a critical section).
+        let regs = unsafe { &*pac::I2C0::ptr() };
+        loop {
+            let raw = regs.ic_raw_intr_stat().read();
+            if raw.bits() & (RX_FULL | STOP_DET | RESTART_DET | RD_REQ) == RD_REQ {
+                // Only a read request, the case the master waits for: first.
+                self.transmit(regs, raw.tx_abrt().bit_is_set());
+            } else if raw.rx_full().bit_is_set() {
+                // With IC_RX_TL = 0, RX_FULL means "at least one byte".
+                self.receive(regs);
+            } else if raw.stop_det().bit_is_set() {
+                regs.ic_clr_stop_det().read();
+                self.end_write(regs);
+                self.target.stop();
+                self.reading = false;
+            } else if raw.restart_det().bit_is_set() {
+                regs.ic_clr_restart_det().read();
+                // In this protocol the transfer after a repeated START is the read of a
+                // write-then-read: the write closes and the read opens now, while the master
+                // sends the address byte, rather than while it waits (SCL held) for the first
+                // byte. Should a write follow instead, its first byte opens it.
+                self.end_write(regs);
+                self.target.start(Direction::Read);
+                self.reading = true;
+            } else {
+                break;
             }
-            // The E-stop fast path (docs/protocol.md §3). A write closes in `Target::stop` (STOP)
-            // or `Target::start` (the repeated START of a combined transaction, seen here with
-            // the first transfer after it, or with the repeated START itself); the core flags
-            // it if it decodes to Emergency Stop.
-            // Checked after every event, so `FF 00` cuts the motors in this interrupt, not when
-            // the main loop next takes its frames.
+            // The E-stop fast path (docs/protocol.md §3): a write closes at its STOP, at a
+            // repeated START, or at the next write's first byte; the core flags it if it
+            // decodes to Emergency Stop. Checked after every round, so `FF 00` cuts the
+            // motors in this interrupt, not when the main loop next takes its frames.
             if self.target.take_estop() {
-                if let Some(m) = motors.as_deref_mut() {
-                    m.estop();
+                estop(cs);
+            }
+            // What the round changed may change the byte a read request is answered with.
+            self.ready();
+        }
+        // A write whose STOP came while this interrupt was held off long enough for a later
+        // write's bytes to arrive too: one STOP_DET flag stood for both STOPs, and went to the
+        // first. The block idle and nothing left to read, the write is over.
+        if !self.reading && !self.target.is_idle() {
+            let status = regs.ic_status().read();
+            if status.slv_activity().bit_is_clear() && status.rfne().bit_is_clear() {
+                self.end_write(regs);
+                self.target.stop();
+                if self.target.take_estop() {
+                    estop(cs);
                 }
+                self.ready();
             }
         }
-        // A repeated START that the iterator does not report (one after an address-only
-        // write: it reports `Restart` only after a transfer) would keep RESTART_DET, and so
-        // the interrupt, set until the read's request: cleared here; the read then opens as
-        // after a START.
-        //
-        // SAFETY: reading IC_CLR_RESTART_DET only clears that flag; the HAL's iterator reads
-        // the flag afresh each time.
-        let regs = unsafe { &*pac::I2C0::ptr() };
-        if regs.ic_raw_intr_stat().read().restart_det().bit_is_set() {
-            regs.ic_clr_restart_det().read();
-            self.start = true;
+    }
+
+    /// Switches the staged snapshot in (`Target::flip`) if no transaction is open; true if it
+    /// did.
+    fn flip(&mut self) -> bool {
+        if !self.target.is_idle() {
+            return false;
+        }
+        self.target.flip();
+        self.ready();
+        true
+    }
+
+    /// Fills the TX FIFO with the read's next bytes.
+    fn fill(&mut self, regs: &pac::i2c0::RegisterBlock) {
+        let queued = regs.ic_txflr().read().txflr().bits();
+        for _ in queued..TX_FIFO {
+            let byte = self.target.peek_read();
+            // SAFETY: DAT takes any byte; CMD = 0 (bit 8) is what a target writes.
+            regs.ic_data_cmd()
+                .write(|w| unsafe { w.bits(u32::from(byte)) });
+            self.target.advance_read();
+        }
+    }
+
+    /// Takes every byte in the RX FIFO into the target, then sets the refusal the target
+    /// asks for (`Target::acks_next`): with the queue full, the write's next data byte is
+    /// NACKed (`IC_SLV_DATA_NACK_ONLY`), so the master's write fails and it can send it
+    /// again (docs/protocol.md §1).
+    fn receive(&mut self, regs: &pac::i2c0::RegisterBlock) {
+        while regs.ic_status().read().rfne().bit_is_set() {
+            let entry = regs.ic_data_cmd().read();
+            if entry.first_data_byte().bit_is_set() {
+                // A new write. What was open ended before this byte, at a STOP or a repeated
+                // START whose flag is still set (the interrupt came late).
+                if !self.target.is_idle() {
+                    self.end_write(regs);
+                    let raw = regs.ic_raw_intr_stat().read();
+                    if raw.stop_det().bit_is_set() {
+                        regs.ic_clr_stop_det().read();
+                        self.target.stop();
+                    } else if raw.restart_det().bit_is_set() {
+                        regs.ic_clr_restart_det().read();
+                    }
+                }
+                self.target.start(Direction::Write);
+                self.reading = false;
+            }
+            self.target.write(entry.dat().bits());
+        }
+        if !self.nacking && !self.target.acks_next() {
+            regs.ic_slv_data_nack_only().write(|w| w.nack().enabled());
+            self.nacking = true;
+        }
+    }
+
+    /// The open write has ended (or a read begins): a refusal set for it is lifted, so the
+    /// next write's first byte is acknowledged, and settled with the target, which cannot
+    /// learn from this block whether a data byte was NACKed (`Target::unreported_nack`).
+    fn end_write(&mut self, regs: &pac::i2c0::RegisterBlock) {
+        if self.nacking {
+            regs.ic_slv_data_nack_only().write(|w| w.nack().disabled());
+            self.nacking = false;
+            self.target.unreported_nack();
+        }
+    }
+
+    /// A read request: the master waits, SCL held low, until a byte is in the TX FIFO and
+    /// RD_REQ is cleared. The byte is the one made ready in advance ([`Bus::ready`]): loaded,
+    /// and the clock released, first; a plain read is opened after. Then the FIFO is filled
+    /// while the master clocks that byte out (22 µs at 400 kHz), so the rest of the response
+    /// and its PEC go out without another stretch. Bytes the master does not read are flushed
+    /// by the block at the next read request (RP2040 datasheet §4.3.10.3, "bulk transfers",
+    /// and TX_ABRT's SLVFLUSH_TXFIFO); past the PEC the target serves 0x00.
+    fn transmit(&mut self, regs: &pac::i2c0::RegisterBlock, flushed: bool) {
+        if !self.reading && !self.target.is_idle() {
+            // The read of a write-then-read whose repeated START went with a write's first
+            // byte above: the write closes, and the read opens, now.
+            self.end_write(regs);
+            self.target.start(Direction::Read);
+            self.reading = true;
+            self.ready();
+        }
+        if flushed {
+            // The block flushed bytes left from an earlier read, and keeps the TX FIFO
+            // flushed until TX_ABRT is cleared.
+            regs.ic_clr_tx_abrt().read();
+        }
+        // SAFETY: DAT takes any byte; CMD = 0 (bit 8) is what a target writes.
+        regs.ic_data_cmd()
+            .write(|w| unsafe { w.bits(u32::from(self.next)) });
+        regs.ic_clr_rd_req().read();
+        if !self.reading {
+            self.target.start(Direction::Read);
+            self.reading = true;
+        }
+        self.target.advance_read();
+        self.fill(regs);
+    }
+
+    /// Makes ready the byte the next read request is answered with: the open read's next
+    /// byte (`Target::peek_read`), or with no transaction open the first byte of a plain read
+    /// (`Target::first_read_byte`). Called whenever it may have changed: at the end of every
+    /// interrupt, after a snapshot switch, after a reset of the block. (With a write open it
+    /// is not used: [`Bus::transmit`] opens the read first.)
+    fn ready(&mut self) {
+        if self.reading {
+            self.next = self.target.peek_read();
+        } else if self.target.is_idle() {
+            self.next = self.target.first_read_byte();
         }
     }
 
@@ -307,8 +420,16 @@ impl Bus {
             let (block, (sda, scl)) = i2c.free(resets);
             self.i2c = Some(target_mode(block, sda, scl, resets));
         }
-        self.start = false;
-        self.read_opened = false;
+        self.reading = false;
+        self.nacking = false;
+        self.ready();
+    }
+}
+
+/// The E-stop fast path, from the I2C interrupt: [`MotorPwm::estop`].
+fn estop(cs: critical_section::CriticalSection) {
+    if let Some(m) = MOTORS.borrow_ref_mut(cs).as_mut() {
+        m.estop();
     }
 }
 
@@ -316,7 +437,7 @@ impl Bus {
 fn I2C0_IRQ() {
     critical_section::with(|cs| {
         if let Some(bus) = BUS.borrow_ref_mut(cs).as_mut() {
-            bus.serve(MOTORS.borrow_ref_mut(cs).as_mut());
+            bus.serve(cs);
         }
     });
     // Wake the main loop's `wfe` at once: a frame may be waiting (an E-stop has already cut
@@ -547,6 +668,7 @@ fn main() -> ! {
     );
 
     let target = Target::new(CONFIG.address, controller.render());
+    let first = target.first_read_byte();
     let sda: Sda = pins.gpio4.reconfigure();
     let scl: Scl = pins.gpio5.reconfigure();
     let i2c = target_mode(pac.I2C0, sda, scl, &mut pac.RESETS);
@@ -554,8 +676,9 @@ fn main() -> ! {
         BUS.borrow(cs).replace(Some(Bus {
             i2c: Some(i2c),
             target,
-            start: false,
-            read_opened: false,
+            reading: false,
+            nacking: false,
+            next: first,
         }));
     });
     // SAFETY: the handler only touches `BUS` and `MOTORS`, which are initialised above.
@@ -644,27 +767,17 @@ fn main() -> ! {
         dirty |= timed_out;
         if dirty && with_bus(|bus| bus.target.is_idle()) == Some(true) {
             let image = controller.render().to_bytes();
-            for at in (0..SNAPSHOT).step_by(STAGE_BYTES) {
-                // Loaded before the critical section, stored in it, byte by byte (a slice copy
-                // would call the boot ROM's memcpy, over 100 cycles for a few bytes).
-                let part = [image.get(at).copied(), image.get(at + 1).copied()];
+            for (at, &byte) in image.iter().enumerate() {
+                // One byte per critical section, loaded before it (a slice copy would call the
+                // boot ROM's memcpy, over 100 cycles for a few bytes).
                 with_bus(|bus| {
-                    let staged = bus.target.staging();
-                    for (i, byte) in part.into_iter().enumerate() {
-                        if let (Some(d), Some(b)) = (staged.get_mut(at + i), byte) {
-                            *d = b;
-                        }
+                    if let Some(d) = bus.target.staging().get_mut(at) {
+                        *d = byte;
                     }
                 });
             }
             with_bus(|bus| bus.target.seal());
-            let installed = with_bus(|bus| {
-                let idle = bus.target.is_idle();
-                if idle {
-                    bus.target.flip();
-                }
-                idle
-            });
+            let installed = with_bus(Bus::flip);
             dirty = installed != Some(true);
         }
 
