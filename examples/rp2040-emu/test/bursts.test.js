@@ -1,13 +1,14 @@
 // Traffic as a teleop master sends it (docs/protocol.md §1, §3), on the RP2040 firmware at 100
 // and 400 kHz: bursts of 3 to 8 writes back to back, then `FF 00`, at 48 phases around the
-// motor tick's pass and 8 around the battery check's; no write is refused, every motor pin is
-// low within the E-stop budget, and the E-stop is latched. And a burst longer than the frame
-// queue while the main loop is busy: the writes it cannot take are refused on the bus (their
-// data byte NACKed), none acknowledged and lost; `FF 00` is never refused.
+// motor tick's pass and 8 around the battery check's (no write is refused, every motor pin is
+// low within the E-stop budget, the E-stop is latched); bursts of output writes whose every
+// write shows at its pin; and a burst longer than the frame queue while the main loop is busy
+// (the writes it cannot take are refused on the bus, their data byte NACKed, none
+// acknowledged and lost; `FF 00` is never refused).
 
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { MS, US } from '../src/hull.js';
+import { MS, US, OUT_PINS } from '../src/hull.js';
 import { write } from '../src/bus.js';
 import { systickAt, nextMultiple, sendEndingAt, writeDuration } from '../src/phase.js';
 import { boot, w, status, STATUS_ESTOP, ESTOP_BUDGET_NS } from '../src/testing.js';
@@ -58,6 +59,18 @@ function check(h, k, stopNs, what) {
   return zero - stop;
 }
 
+/** 0xF3's rejected counters (unknown code, length, range, PEC), bytes 7-14. */
+const F3_REJECTED = [7, 15];
+
+/** 0xF3, the counters: written, then read once the main loop has rendered it. */
+function counters(h) {
+  w(h, [0xf3]);
+  const c = h.read(27).data;
+  h.settle();
+  assert.equal(c[0], 0xf3, `0xF3: ${c}`);
+  return c;
+}
+
 for (const hz of SPEEDS) {
   test(`bursts of 3 to 8 writes then FF 00 at 48 phases around the motor tick (${hz / 1000} kHz)`, (t) => {
     const h = boot(hz);
@@ -73,6 +86,7 @@ for (const hz of SPEEDS) {
       }
     }
     t.diagnostic(`worst STOP -> every motor pin low: ${(worst / US).toFixed(2)} µs`);
+    noneRefusedOrRejected(h, 'after the sweep');
   });
 
   test(`bursts of 8 writes then FF 00 at 8 phases around the battery check (${hz / 1000} kHz)`, () => {
@@ -87,13 +101,45 @@ for (const hz of SPEEDS) {
   });
 }
 
-/** 0xF3, the counters: written, then read once the main loop has rendered it. */
-function counters(h) {
-  w(h, [0xf3]);
-  const c = h.read(27).data;
-  h.settle();
-  assert.equal(c[0], 0xf3, `0xF3: ${c}`);
-  return c;
+/** 0xF3: no write refused, none rejected. */
+function noneRefusedOrRejected(h, what) {
+  const c = counters(h);
+  assert.equal(c[F3_REFUSED] | (c[F3_REFUSED + 1] << 8), 0, `${what}: 0xF3 refused: ${c}`);
+  assert.ok(c.slice(...F3_REJECTED).every((b) => b === 0), `${what}: 0xF3 rejected: ${c}`);
+}
+
+// (laser, IR, front lights, rear lights): their codes and their indices in `outputs().level`.
+const OUTPUTS = [[0x30, 0], [0x31, 1], [0x40, 3], [0x41, 4]];
+
+for (const hz of SPEEDS) {
+  test(`every write of an 8-write burst acts: each output on, then off, at 24 phases around the motor tick (${hz / 1000} kHz)`, () => {
+    const h = boot(hz);
+    motorsRunning(h);
+    const writes = [1, 0].flatMap((on) => OUTPUTS.map(([c]) => [c, on]));
+    const len = writes.length * writeDuration(hz, 2) + (writes.length - 1) * (hz > 100_000 ? 1300 : 4700);
+    const edges = [];
+    for (const [, i] of OUTPUTS) {
+      const pin = OUT_PINS[i];
+      h.rp.gpio[pin].addListener(() => edges.push({ i, high: h.level(pin) }));
+    }
+    for (let p = 0; p < 24; p++) {
+      const what = `phase ${p}`;
+      const ms = nextMultiple(h, 20);
+      edges.length = 0;
+      const rs = sendEndingAt(h, writes.map((b) => write(ADDR, b)), systickAt(h, ms) - len + (p * len) / 16 + len);
+      rs.forEach((r, i) => assert.equal(r.nack, null, `${what}: write ${i} refused`));
+      h.settle();
+      h.settle();
+      for (const [c, i] of OUTPUTS) {
+        const levels = edges.filter((e) => e.i === i).map((e) => e.high);
+        const rose = levels.indexOf(true);
+        assert.ok(rose >= 0 && levels.indexOf(false, rose) > rose, `${what}: 0x${c.toString(16)}'s pin did not go on then off: ${levels}`);
+      }
+      const o = h.outputs();
+      assert.ok(OUTPUTS.every(([, i]) => !o.level[i]), `${what}: all off at the end: ${o.level}`);
+    }
+    noneRefusedOrRejected(h, 'after the sweep');
+  });
 }
 
 for (const hz of SPEEDS) {
