@@ -12,7 +12,9 @@
 //! `AVR_BUDGET_ALLOW=isr,...` lets those budgets be exceeded without exit 1 (still printed).
 //! The back-to-back rows (bursts of eight writes and reads with no gap, at phases around the
 //! motor tick and the battery pass) have keys of their own: `b2b-isr`, `b2b-stretch`,
-//! `refused` (a write of such a burst refused).
+//! `refused` (a write of such a burst refused). The freshness row (a status read 500 µs after a
+//! write's STOP reflects the write, at 48 phases around the motor tick and 16 around the
+//! battery pass) has the key `fresh`; `REPORT_STALE=1` prints every stale read (stderr).
 //! `REPORT_EVERY_TX=1` also prints every transaction measured (stderr): its average, then TWI
 //! status:cycles per interrupt.
 //!
@@ -20,7 +22,7 @@
 //! charge: ISR = 4 + vector entry .. RETI inclusive; stretch = TWINT set .. the TWCR write
 //! that clears it, + 4. simavr raises TWINT at most one instruction late (±2 cycles).
 
-use hull_controller::wire::Query;
+use hull_controller::wire::{Query, Status};
 use simavr_harness::avr::TWI_VECTOR;
 use simavr_harness::elf::Elf;
 use simavr_harness::hull::{default_elf, Hull, F_CPU};
@@ -53,8 +55,106 @@ struct BackToBack {
     worst_tx: String,
 }
 
+/// Freshness (docs/protocol.md §1): a status read that starts [`FRESH_US`] after a write's
+/// STOP reflects the write, with the STOP at phases around the motor tick and the battery pass.
+struct Fresh {
+    /// Reads that did not reflect their write.
+    stale: usize,
+    reads: usize,
+    /// The first stale read: where, and what it returned.
+    first_stale: String,
+}
+
+/// How long after a write's STOP a read must reflect it.
+const FRESH_US: u64 = 500;
+/// Phases of the freshness check: around the motor tick's pass, and around the battery pass.
+const FRESH_TICK_PHASES: u64 = 48;
+const FRESH_BATTERY_PHASES: u64 = 16;
+
+/// [`Fresh`]: writes that change the status byte, each STOP at a phase, then the status read
+/// (0xF0 written and read back) [`FRESH_US`] after it. The writes alternate: an unknown code
+/// (the error bit must be set) and the front lights toggled (their bit must follow). The
+/// phases run from 1 ms before the pass to 1 ms into it (the motor tick's, every 20 ms; the
+/// battery check's, every 2000 ms), so that STOPs fall before, during and after it.
+fn freshness(h: &mut Hull, ext: bool) -> Fresh {
+    let with_pec = |bytes: &[u8]| PecMode { on: ext }.frame(bytes);
+    let error = Status::ERROR_STATE.bits();
+    let front = Status::FRONT_LIGHT_ON.bits();
+    let mut out = Fresh {
+        stale: 0,
+        reads: 0,
+        first_stale: String::new(),
+    };
+    // The bus time of a write of two bytes (and of three, with PEC), measured once.
+    let len = |h: &mut Hull, w: &[u8]| {
+        let t0 = h.avr.cycles();
+        h.write(w).unwrap();
+        let n = h.avr.cycles() - t0;
+        h.settle(2).unwrap();
+        let _ = h.write_read(&[0xF0], 1).unwrap(); // clears an error it latched
+        h.settle(2).unwrap();
+        n
+    };
+    let unknown = vec![0x77];
+    let lights = |on: bool| with_pec(&[0x40, u8::from(on)]);
+    let len_unknown = len(h, &unknown);
+    let len_lights = len(h, &lights(false));
+    let mut on = false;
+    let mut phase = |h: &mut Hull, stop: u64, what: String, out: &mut Fresh, n: u64| {
+        // The write, its bus time, and the status bit that must show it (and its value).
+        let (w, n_len, bit, want) = if n.is_multiple_of(2) {
+            (unknown.clone(), len_unknown, error, true)
+        } else {
+            on = !on;
+            (lights(on), len_lights, front, on)
+        };
+        h.avr
+            .run_cycles((stop - n_len).saturating_sub(h.avr.cycles()))
+            .unwrap();
+        h.write(&w).unwrap();
+        h.avr.run_cycles(FRESH_US * MS / 1000).unwrap();
+        let st = h.write_read(&[0xF0], 1).unwrap()[0];
+        out.reads += 1;
+        if (st & bit != 0) != want {
+            out.stale += 1;
+            if std::env::var_os("REPORT_STALE").is_some() {
+                eprintln!("stale: {w:02X?} {what}: status {st:#04x}");
+            }
+            if out.first_stale.is_empty() {
+                out.first_stale = format!("{w:02X?} {what}: status {st:#04x}");
+            }
+        }
+        h.settle(2).unwrap();
+        // A read that came too early cleared nothing: clear a latched error now.
+        let _ = h.write_read(&[0xF0], 1).unwrap();
+        h.settle(2).unwrap();
+    };
+    let window = 2 * MS;
+    for p in 0..FRESH_TICK_PHASES {
+        let tick = h.motor_tick_start().unwrap() + 20 * MS;
+        let stop = tick - MS + p * window / FRESH_TICK_PHASES;
+        let what = format!(
+            "{:+} µs from the motor tick",
+            (stop as i64 - tick as i64) * 1000 / MS as i64
+        );
+        phase(h, stop, what, &mut out, p);
+    }
+    for p in 0..FRESH_BATTERY_PHASES {
+        let ms = (h.clock_cycles() / MS / 2000 + 1) * 2000;
+        let pass = h.ms_cycle(ms);
+        let stop = pass - MS + p * window / FRESH_BATTERY_PHASES;
+        let what = format!(
+            "{:+} µs from the battery pass of ms {ms}",
+            (stop as i64 - pass as i64) * 1000 / MS as i64
+        );
+        phase(h, stop, what, &mut out, p);
+    }
+    out
+}
+
 struct Speed {
     b2b: BackToBack,
+    fresh: Fresh,
     isr_avg_worst: f64,
     isr_avg_all: f64,
     isr_max: u64,
@@ -254,8 +354,10 @@ fn measure(elf: &std::path::Path, scl: u32, ext: bool) -> Speed {
         }
     }
     let b2b = back_to_back(&mut h, ext);
+    let fresh = freshness(&mut h, ext);
     Speed {
         b2b,
+        fresh,
         isr_avg_worst: per_tx.iter().cloned().fold(0.0, f64::max),
         isr_avg_all: all_cycles as f64 / all_n.max(1) as f64,
         isr_max,
@@ -557,6 +659,27 @@ fn main() {
         "| back to back: transactions refused (bursts of 8 writes and reads, {} phases) | none | {} of {} | {} of {} | {br_ok} |",
         B2B_TICK_PHASES + B2B_BATTERY_PHASES, ab.refused, ab.transactions, bb.refused, bb.transactions
     );
+    let (af, bf) = (&a.fresh, &b.fresh);
+    let fr_ok = check(
+        "fresh",
+        af.stale == 0 && bf.stale == 0,
+        format!(
+            "freshness: {} / {} reads stale (first: {}; {})",
+            af.stale, bf.stale, af.first_stale, bf.first_stale
+        ),
+    );
+    let fresh_cell = |f: &Fresh| {
+        if f.stale == 0 {
+            format!("always ({} of {})", f.reads, f.reads)
+        } else {
+            format!("stale in {} of {} ({})", f.stale, f.reads, f.first_stale)
+        }
+    };
+    println!(
+        "| a status read {FRESH_US} µs after a write's STOP reflects it ({FRESH_TICK_PHASES} phases around the motor tick, {FRESH_BATTERY_PHASES} around the battery pass) | always | {} | {} | {fr_ok} |",
+        fresh_cell(af),
+        fresh_cell(bf)
+    );
     println!(
         "| core::fmt symbols linked | none | {} | | {} |",
         fmt_syms.len(),
@@ -586,7 +709,7 @@ fn main() {
         ab.stretch_pc, bb.stretch_pc, ab.worst_tx, bb.worst_tx
     );
     // AVR_BUDGET_ALLOW: budgets (flash, ram, isr, stretch, b2b-isr, b2b-stretch, refused,
-    // estop, device, fmt; comma-separated) that
+    // fresh, estop, device, fmt; comma-separated) that
     // may be exceeded without failing, for a budget still being worked on; every other one
     // fails the report.
     let allow = std::env::var("AVR_BUDGET_ALLOW").unwrap_or_default();
