@@ -101,6 +101,10 @@ if want boards; then
   (cd examples/rp2040 && cargo fmt -- --check && cargo build --release)
   mkdir -p target/perf
   bash scripts/perf-doc.sh rp2040-size | tee target/perf/rp2040.txt
+  say "porting guide: its rp2040-hal and embassy-rp recipes compile, and are what it shows"
+  (cd examples/porting-recipes && cargo fmt -- --check \
+     && cargo clippy --target thumbv6m-none-eabi -- -D warnings)
+  bash scripts/check-recipes.sh
   say "RP2040 firmware in rp2040js: I2C target model tests, emulation suite, budget report"
   # RP2040_BUDGET_ALLOW lists budgets the report may print as missed without failing (default:
   # none: every budget is gated).
