@@ -55,7 +55,7 @@
 //! With `pec on`, the PEC a read must end with is CRC(address+R, the N bytes) for `r`, and
 //! CRC(address+W, the bytes written, address+R, the N bytes) for `wr`, the bytes written
 //! being those on the bus, their own PEC byte included (CRC-8/SMBUS, computed bit by bit in
-//! `virtual_hull/script.rs`, independently of the crate's PEC). An address-only `w` stays
+//! `hull_sim::script`, independently of the crate's PEC). An address-only `w` stays
 //! address-only. Mind what the appended byte makes of a frame: `w E4` sends `[E4, pec]`,
 //! which the controller cannot tell from `[query, x]` and so does not check (`w E4 00` sends
 //! a checked `[E4, 00, pec]`), and the read pointer `w 00` / `wr 00 N` becomes `[00, pec]`, a
@@ -89,14 +89,8 @@
 //! stderr with its line number, and the exit status is 2 (also for bad usage); 1 if the script
 //! cannot be read. `--help` prints the usage.
 
-// Shared with tests/virtual_hull.rs, which use more of their API than `main` does.
-#[allow(dead_code)]
-#[path = "virtual_hull/script.rs"]
-mod script;
-#[allow(dead_code)]
-#[path = "virtual_hull/sim.rs"]
-mod sim;
-
+use hull_sim::plot::plot_svg;
+use hull_sim::run::{run_with, Sim};
 use std::io::{self, BufWriter, Read, Write};
 use std::process::ExitCode;
 
@@ -141,11 +135,11 @@ fn main() -> ExitCode {
     };
     let stdout = io::stdout();
     let mut out = BufWriter::new(stdout.lock());
-    let mut sim = script::Sim::new();
+    let mut sim = Sim::new();
     if plot.is_some() {
         sim.record();
     }
-    let result = script::run_with(sim, &text, &mut out, &mut io::stderr());
+    let result = run_with(sim, &text, &mut out, &mut io::stderr());
     let flushed = out.flush();
     match result {
         Ok(sim) => {
@@ -155,10 +149,9 @@ fn main() -> ExitCode {
             }
             if let Some(file) = plot {
                 let title = format!("virtual_hull {path}");
-                if let Err(e) = std::fs::write(
-                    file,
-                    script::plot_svg(&title, sim.samples(), sim.elapsed_ms()),
-                ) {
+                if let Err(e) =
+                    std::fs::write(file, plot_svg(&title, sim.samples(), sim.elapsed_ms()))
+                {
                     eprintln!("virtual_hull: cannot write {file}: {e}");
                     return ExitCode::from(1);
                 }

@@ -4,15 +4,9 @@
 // The full protocol (default features); tests/v1_only.rs covers a build without `ext`.
 #![cfg(feature = "ext")]
 
-#[allow(dead_code)]
-#[path = "../examples/virtual_hull/sim.rs"]
-mod sim;
-
-#[allow(dead_code)]
-#[path = "../examples/virtual_hull/script.rs"]
-mod script;
-
 mod common;
+
+use hull_sim::{plot, run as script, script as lang};
 
 use std::path::{Path, PathBuf};
 
@@ -115,7 +109,7 @@ fn every_shipped_script_matches_its_expected_output() {
 
 #[test]
 fn output_format() {
-    assert_eq!(script::format_read(&[0x0A, 0xFF, 0x00]), "< 0a ff 00");
+    assert_eq!(lang::format_read(&[0x0A, 0xFF, 0x00]), "< 0a ff 00");
     let out = play("## a label # kept as it is\nw F0 # a comment\nr 1\noutputs");
     assert_eq!(
         out,
@@ -193,8 +187,8 @@ fn bad_lines_name_their_line_number() {
 fn defaults_and_power_on() {
     // Healthy battery by default: 443 → 12.01 V; the hull is up at t=0.
     let sim = run("", &mut Vec::new()).unwrap();
-    assert_eq!(sim.board().battery_raw, sim::DEFAULT_BATTERY_RAW);
-    assert_eq!(sim.board().battery_raw, 443);
+    assert_eq!(sim.board().battery_raw, Some(hull_sim::DEFAULT_BATTERY_RAW));
+    assert_eq!(sim.board().battery_raw, Some(443));
     assert_eq!(sim.now(), 0);
     assert_eq!(
         sim.board().samples,
@@ -403,22 +397,22 @@ fn pec_on_reads() {
 fn the_scripts_crc_is_crc_8_smbus() {
     // The interpreter's own bit-by-bit CRC against the `crc` crate's catalogue entry.
     assert_eq!(
-        script::crc8(b"123456789"),
+        lang::crc8(b"123456789"),
         0xF4,
         "the catalogue's check value"
     );
-    assert_eq!(script::crc8(&[]), 0);
+    assert_eq!(lang::crc8(&[]), 0);
     let mut bytes = Vec::new();
     for i in 0..300u32 {
         bytes.push((i.wrapping_mul(151) ^ (i >> 3)) as u8);
-        assert_eq!(script::crc8(&bytes), pec(&bytes), "{} bytes", bytes.len());
+        assert_eq!(lang::crc8(&bytes), pec(&bytes), "{} bytes", bytes.len());
     }
-    assert_eq!(script::ADDRESS, common::ADDR);
+    assert_eq!(lang::ADDRESS, common::ADDR);
 }
 
 #[test]
 fn pec_on_appends_exactly_one_pec_byte_to_each_write() {
-    use script::PecMode;
+    use lang::PecMode;
     let on = PecMode { on: true };
     let off = PecMode::default();
     // `w 30 01` with PEC: 30 01 and CRC(0x10, 30, 01) = 0x5c (errors.hull), nothing else.
@@ -497,7 +491,7 @@ fn pec_on_reads_one_byte_more_and_checks_it() {
 
 #[test]
 fn pec_on_detects_a_corrupted_reply() {
-    use script::PecMode;
+    use lang::PecMode;
     let on = PecMode { on: true };
     // The bytes a plain 5-byte battery read with PEC takes from the hull.
     let mut sim = Sim::new();
@@ -578,8 +572,8 @@ fn run_ms_is_bounded() {
     bad("w 20 96\nrun_ms 3600001", 2, "at most 3600000 ms");
     bad("run_ms 4294967295", 1, "set clock_ms");
     assert_eq!(
-        script::parse("run_ms 3600000").unwrap(),
-        [(1, script::Cmd::RunMs(3_600_000))]
+        lang::parse("run_ms 3600000").unwrap(),
+        [(1, lang::Cmd::RunMs(3_600_000))]
     );
 }
 
@@ -625,10 +619,7 @@ fn a_recorded_run_keeps_one_sample_per_change() {
     let sim = recorded("w 20 c8\nrun_ms 500\nw ff 00\nrun_ms 100\nw ff 01\nrun_ms 100");
     for w in sim.samples().windows(2) {
         assert!(w[0].t <= w[1].t);
-        assert_ne!(
-            script::Sample { t: 0, ..w[0] },
-            script::Sample { t: 0, ..w[1] }
-        );
+        assert_ne!(plot::Sample { t: 0, ..w[0] }, plot::Sample { t: 0, ..w[1] });
     }
     let estop: Vec<u64> = sim
         .samples()
@@ -642,7 +633,7 @@ fn a_recorded_run_keeps_one_sample_per_change() {
 #[test]
 fn the_plot_draws_every_row() {
     let sim = recorded("w 40 02\nw 32 64\nw 20 c8\nrun_ms 1900");
-    let svg = script::plot_svg("a <test> & more", sim.samples(), sim.elapsed_ms());
+    let svg = plot::plot_svg("a <test> & more", sim.samples(), sim.elapsed_ms());
     assert!(svg.starts_with("<svg xmlns=\"http://www.w3.org/2000/svg\""));
     assert!(svg.trim_end().ends_with("</svg>"));
     assert!(svg.contains("a &lt;test&gt; &amp; more (1900 ms)"));
@@ -676,7 +667,7 @@ fn the_shipped_plot_is_current() {
     let name = "ext_link_loss";
     let text = std::fs::read_to_string(scripts_dir().join(format!("{name}.hull"))).unwrap();
     let sim = recorded(&text);
-    let svg = script::plot_svg(
+    let svg = plot::plot_svg(
         &format!("virtual_hull examples/scripts/{name}.hull"),
         sim.samples(),
         sim.elapsed_ms(),

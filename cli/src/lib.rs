@@ -14,4 +14,6 @@ pub mod cli;
 pub mod errors;
 pub mod report;
 pub mod run;
-pub mod sim;
+/// The simulation crate (`hull-sim`): [`sim::VirtualHull`] is the bus, delay and clock of
+/// `hull --virtual`.
+pub use hull_sim as sim;

@@ -178,7 +178,7 @@ impl NativeHull {
                 "battery_raw {raw} is outside 0..=1023"
             )));
         }
-        self.sim()?.with_board_mut(|b| b.battery_raw = raw);
+        self.sim()?.with_board_mut(|b| b.battery_raw = Some(raw));
         Ok(())
     }
 

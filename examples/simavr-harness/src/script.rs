@@ -1,8 +1,8 @@
 //! Plays a virtual-hull script (`examples/scripts/*.hull`) against the emulated firmware and
 //! prints what the host interpreter prints, so the two outputs can be compared byte for byte.
 //!
-//! The parser is the host's own (`examples/virtual_hull/script.rs`, included by path), so both
-//! read the same language.
+//! The parser is the host's own (`hull_sim::script`, the simulation crate), so both read the
+//! same language.
 //!
 //! # Time
 //!
@@ -35,14 +35,10 @@ use crate::avr::I2cError;
 use crate::hull::Hull;
 use std::io::{self, Write};
 
-#[path = "../../virtual_hull/script.rs"]
-#[allow(dead_code)]
-pub mod host;
-#[path = "../../virtual_hull/sim.rs"]
-#[allow(dead_code)]
-pub mod sim;
+/// The host's script language (`hull_sim::script`), for the master's PEC rules.
+pub use hull_sim::script as host;
 
-pub use host::{format_read, parse, Cmd, ScriptError};
+pub use hull_sim::script::{format_read, parse, Cmd, ScriptError};
 
 /// True when every line of `cmds` can be emulated (no `set position`, `set gps`, `set clock_ms`).
 pub fn emulatable(cmds: &[(usize, Cmd)]) -> bool {

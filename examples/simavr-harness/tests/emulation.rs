@@ -551,7 +551,7 @@ fn shipped_scripts_match_the_host_model() {
             continue;
         }
         let mut host_out = Vec::new();
-        script::host::run(&text, &mut host_out).unwrap();
+        hull_sim::run::run(&text, &mut host_out).unwrap();
         // The extension scripts against the firmware built with them (`--features ext`), the
         // rest against the protocol v1 build that the budgets are for.
         let ext = f

@@ -1,11 +1,7 @@
-//! The virtual hull behind `hull --virtual` and `Hull.virtual()` in Python: the controller
-//! (`hull_controller::Hull`) on simulated hardware with a simulated clock, reached through an
-//! in-process [`embedded_hal::i2c::I2c`] bus.
+//! [`VirtualHull`], the virtual hull behind `hull --virtual` and `Hull.virtual()` in Python:
+//! the controller (`hull_controller::Hull`) on a [`SimBoard`] with a simulated clock, reached
+//! through an in-process [`embedded_hal::i2c::I2c`] bus.
 //!
-//! - [`SimBoard`] implements every trait of `hull_controller::hw`: it records the signed duty
-//!   each motor was last driven at and the level of each switched output, and its inputs
-//!   (battery ADC, position, GPS) are plain fields. It is the board of the `virtual_hull`
-//!   example.
 //! - [`VirtualHull`] is a shared handle on the hull and its clock. It is the bus
 //!   ([`embedded_hal::i2c::I2c`]): each transaction is turned into the target's bus events
 //!   (START with the direction, one event per byte, repeated START at a change of direction,
@@ -16,128 +12,18 @@
 //! - The controller's main loop runs at every whole millisecond the clock passes
 //!   (`Hull::tick`), so ramps, blinks, the cannon's cool-down and the link-loss failsafe
 //!   happen in simulated time, deterministically.
+//! - It records the bus events it delivers while asked to ([`VirtualHull::record_events`],
+//!   [`VirtualHull::take_events`]).
 
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use embedded_hal::delay::DelayNs;
 use embedded_hal::i2c::{ErrorKind, ErrorType, I2c, NoAcknowledgeSource, Operation};
-use hull_controller::hw::{
-    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, ResetCause, Watchdog,
-};
-use hull_controller::scale::{AdcRaw, Duty};
+use hull_controller::hw::ResetCause;
 use hull_controller::target::{BusEvent, Direction};
-use hull_controller::wire::response::{Gps, Position};
 use hull_controller::{Config, Hull, Instant};
 
-/// The battery ADC reading a fresh board returns: 443 of 1023 is 12.01 V with the spec's
-/// divider (Vref 5 V, R1 100 kΩ, R2 22 kΩ, spec §6.2), a healthy battery at the nominal
-/// 12.0 V of the battery compensation.
-pub const DEFAULT_BATTERY_RAW: u16 = 443;
-
-/// Simulated hardware. See the module docs.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct SimBoard {
-    /// Signed duty last driven, by motor: left, right, rotate, elevate.
-    pub duty: [i16; 4],
-    /// Level last set, by output: laser, IR, cannon, front, rear, relay.
-    pub levels: [bool; 6],
-    /// What the battery ADC reads (0–1023).
-    pub battery_raw: u16,
-    /// What the position source reports; `None`: no source.
-    pub position: Option<Position>,
-    /// What the GPS source reports; `None`: no receiver.
-    pub gps: Option<Gps>,
-    /// Watchdog feeds so far.
-    pub feeds: u64,
-    /// Battery ADC samples taken so far.
-    pub samples: u64,
-}
-
-impl Default for SimBoard {
-    fn default() -> Self {
-        SimBoard::new()
-    }
-}
-
-impl SimBoard {
-    /// Everything off, a healthy battery, no position source, no GPS receiver.
-    pub fn new() -> SimBoard {
-        SimBoard {
-            duty: [0; 4],
-            levels: [false; 6],
-            battery_raw: DEFAULT_BATTERY_RAW,
-            position: None,
-            gps: None,
-            feeds: 0,
-            samples: 0,
-        }
-    }
-
-    /// The signed duty `m` was last driven at.
-    pub fn motor(&self, m: Motor) -> i16 {
-        self.duty[m.index()]
-    }
-
-    /// The level `o` was last set to.
-    pub fn output(&self, o: Output) -> bool {
-        self.levels[o.index()]
-    }
-
-    /// The `outputs` line of the script language.
-    pub fn outputs_line(&self) -> String {
-        let b = |o| u8::from(self.output(o));
-        format!(
-            "outputs left={} right={} rotate={} elevate={} laser={} ir={} cannon={} front={} rear={} relay={}",
-            self.motor(Motor::Left),
-            self.motor(Motor::Right),
-            self.motor(Motor::Rotate),
-            self.motor(Motor::Elevate),
-            b(Output::Laser),
-            b(Output::Ir),
-            b(Output::Cannon),
-            b(Output::FrontLight),
-            b(Output::RearLight),
-            b(Output::Relay),
-        )
-    }
-}
-
-impl Motors for SimBoard {
-    fn drive(&mut self, motor: Motor, duty: Duty) {
-        self.duty[motor.index()] = duty.get();
-    }
-}
-
-impl Outputs for SimBoard {
-    fn set(&mut self, output: Output, on: bool) {
-        self.levels[output.index()] = on;
-    }
-}
-
-impl BatteryAdc for SimBoard {
-    fn sample(&mut self) -> Option<AdcRaw> {
-        self.samples += 1;
-        AdcRaw::new(self.battery_raw)
-    }
-}
-
-impl PositionSource for SimBoard {
-    fn position(&mut self) -> Option<Position> {
-        self.position
-    }
-}
-
-impl GpsSource for SimBoard {
-    fn gps(&mut self) -> Option<Gps> {
-        self.gps
-    }
-}
-
-impl Watchdog for SimBoard {
-    fn feed(&mut self) {
-        self.feeds += 1;
-    }
-}
+use crate::board::SimBoard;
 
 /// Microseconds one byte takes on a 100 kHz bus: 8 data bits and the acknowledge bit.
 pub const BYTE_US: u64 = 90;
@@ -150,6 +36,8 @@ struct World {
     now_us: u64,
     /// The last millisecond the controller's main loop ran at.
     ticked_ms: u64,
+    /// The bus events delivered, while recording.
+    events: Option<Vec<BusEvent>>,
 }
 
 impl World {
@@ -169,6 +57,9 @@ impl World {
     }
 
     fn event(&mut self, e: BusEvent) -> Option<u8> {
+        if let Some(log) = &mut self.events {
+            log.push(e);
+        }
         let now = self.instant();
         self.hull.bus(now, e)
     }
@@ -245,6 +136,7 @@ impl VirtualHull {
                 hull,
                 now_us: 0,
                 ticked_ms: 0,
+                events: None,
             })),
             address: config.address,
         }
@@ -290,6 +182,22 @@ impl VirtualHull {
     /// Changes the board's inputs (battery ADC, position, GPS).
     pub fn with_board_mut<R>(&self, f: impl FnOnce(&mut SimBoard) -> R) -> R {
         f(self.world().hull.hw_mut())
+    }
+
+    /// Starts recording every bus event delivered to the hull (again empty if it was
+    /// recording).
+    pub fn record_events(&self) {
+        self.world().events = Some(Vec::new());
+    }
+
+    /// The bus events delivered since recording started or since the last call, in order
+    /// (none when not recording).
+    pub fn take_events(&self) -> Vec<BusEvent> {
+        self.world()
+            .events
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
     }
 
     /// A millisecond clock on the simulated time, for `HullController::with_spacing`.

@@ -1,0 +1,38 @@
+//! `hull-sim`: the hull controller on the host, with no hardware. One crate for everything
+//! that simulates the hull: the library's integration tests, benches and fuzz targets, the
+//! `virtual_hull` example, the `hull --virtual` backend of the command-line tool (and through
+//! it the Python package) and the emulation harnesses' script players.
+//!
+//! - [`board`]: [`SimBoard`], the recording fake board (every trait of `hull_controller::hw`
+//!   on one type, with an optional log of every call).
+//! - [`virtual_bus`]: [`VirtualHull`], the hull on a [`SimBoard`] behind an in-process
+//!   `embedded_hal::i2c::I2c` bus with a simulated µs clock, recording the bus events it
+//!   delivers when asked.
+//! - [`script`]: the `.hull` bus-script language: [`script::parse`] into [`script::Cmd`]s, the
+//!   master's PEC ([`script::PecMode`]) and the read format ([`script::format_read`]). The
+//!   language is described in `examples/virtual_hull.rs` (`cargo doc --example
+//!   virtual_hull`); `examples/scripts/*.hull` are the shipped scripts, each with the output
+//!   it must print.
+//! - [`run`] (with the `ext` feature): [`run::Sim`], the script runner that plays a parsed
+//!   script on the hull with a simulated millisecond clock, and [`run::run`] to parse and play
+//!   a whole script.
+//! - [`plot`]: a recorded run as an SVG picture.
+//! - [`json`]: a parsed script as JSON, for players that cannot link this crate (the RP2040
+//!   emulation harness, in JavaScript); the `hull-script-json` binary prints it.
+//!
+//! The crate depends on `hull-controller` without its default features: the build that uses
+//! it decides (the library's own `cargo test --no-default-features` stays a protocol v1
+//! build). The `ext` feature turns on the controller's `ext` and the script runner.
+
+#![warn(missing_docs)]
+
+pub mod board;
+pub mod json;
+pub mod plot;
+#[cfg(feature = "ext")]
+pub mod run;
+pub mod script;
+pub mod virtual_bus;
+
+pub use board::{SimBoard, DEFAULT_BATTERY_RAW};
+pub use virtual_bus::VirtualHull;
