@@ -1,6 +1,7 @@
 //! Criterion benches: `wire::decode`, and one full bus cycle on `Hull` as a master runs it:
 //! write `[0x20, 150]` (Tracks Move +50 %), a main-loop tick with the 20 ms motor work due,
-//! write `[0xF0]` (Get Status) and read one byte, every step as bus events.
+//! write `[0xF0]` (Get Status) and read one byte, every step as bus events, on the simulation
+//! crate's board (`hull_sim::SimBoard`, its call log off: it stores the last duty and level).
 //!
 //! `cargo bench --bench cycle` (add `-- --quick` for a short run). On a 400 kHz bus a
 //! two-byte command alone takes about 75 µs, so the cycle should cost well under 1 µs.
@@ -8,42 +9,12 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use hull_controller::hw::{
-    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, Watchdog,
-};
-use hull_controller::scale::{AdcRaw, Duty};
 use hull_controller::target::{BusEvent, Direction};
 use hull_controller::wire::{self, pec};
 use hull_controller::{Config, Hull, Instant};
+use hull_sim::SimBoard;
 
 const ADDR: u8 = 0x08;
-
-/// A board that drives nothing and reads 12.0 V.
-struct Board;
-
-impl Motors for Board {
-    fn drive(&mut self, motor: Motor, duty: Duty) {
-        black_box((motor, duty));
-    }
-}
-
-impl Outputs for Board {
-    fn set(&mut self, output: Output, on: bool) {
-        black_box((output, on));
-    }
-}
-
-impl BatteryAdc for Board {
-    fn sample(&mut self) -> Option<AdcRaw> {
-        AdcRaw::new(443)
-    }
-}
-
-impl PositionSource for Board {}
-impl GpsSource for Board {}
-impl Watchdog for Board {
-    fn feed(&mut self) {}
-}
 
 fn decode(c: &mut Criterion) {
     let move_pec = [0x20, 150, pec::of_write(ADDR, &[0x20, 150])];
@@ -63,7 +34,7 @@ fn decode(c: &mut Criterion) {
     g.finish();
 }
 
-fn write(hull: &mut Hull<Board>, t: Instant, bytes: &[u8]) {
+fn write(hull: &mut Hull<SimBoard>, t: Instant, bytes: &[u8]) {
     hull.bus(t, BusEvent::Start(Direction::Write));
     for &b in bytes {
         hull.bus(t, BusEvent::Write(b));
@@ -73,7 +44,7 @@ fn write(hull: &mut Hull<Board>, t: Instant, bytes: &[u8]) {
 
 fn cycle(c: &mut Criterion) {
     let mut g = c.benchmark_group("hull");
-    let mut hull = Hull::new(Config::DEFAULT, Default::default(), Board).unwrap();
+    let mut hull = Hull::new(Config::DEFAULT, Default::default(), SimBoard::new()).unwrap();
     let mut now = u32::MAX - 1_000_000;
     hull.tick(Instant::from_millis(now));
 

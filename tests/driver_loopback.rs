@@ -14,53 +14,12 @@ use std::rc::Rc;
 
 use embedded_hal::i2c::{ErrorKind, ErrorType, I2c, NoAcknowledgeSource, Operation};
 use hull_controller::driver::{Error, HullController};
-use hull_controller::hw::{
-    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, Watchdog,
-};
-use hull_controller::scale::{AdcRaw, Duty};
+use hull_controller::hw::{Motor, Output};
 use hull_controller::target::{BusEvent, Direction};
 use hull_controller::wire::response::{FixType, Gps, Position};
 use hull_controller::wire::{Axis, LightMode, Percent, Status};
 use hull_controller::{Config, Hull, Instant};
-
-/// A board whose inputs the test sets and whose outputs it reads.
-#[derive(Debug, Default)]
-struct Board {
-    adc: u16,
-    position: Option<Position>,
-    gps: Option<Gps>,
-    duty: [Duty; 4],
-    outputs: [bool; 6],
-}
-
-impl Motors for Board {
-    fn drive(&mut self, motor: Motor, duty: Duty) {
-        self.duty[motor.index()] = duty;
-    }
-}
-impl Outputs for Board {
-    fn set(&mut self, output: Output, on: bool) {
-        self.outputs[output.index()] = on;
-    }
-}
-impl BatteryAdc for Board {
-    fn sample(&mut self) -> Option<AdcRaw> {
-        AdcRaw::new(self.adc)
-    }
-}
-impl PositionSource for Board {
-    fn position(&mut self) -> Option<Position> {
-        self.position
-    }
-}
-impl GpsSource for Board {
-    fn gps(&mut self) -> Option<Gps> {
-        self.gps
-    }
-}
-impl Watchdog for Board {
-    fn feed(&mut self) {}
-}
+use hull_sim::SimBoard as Board;
 
 /// The controller and the bus between it and the driver.
 struct World {
@@ -78,7 +37,7 @@ impl World {
     fn new() -> World {
         let board = Board {
             // 443 counts ≈ 12.0 V with the spec's divider: healthy, relay closed.
-            adc: 443,
+            battery_raw: Some(443),
             position: Some(Position { x: -120, y: 4500 }),
             gps: Some(Gps {
                 lat_centideg: 5152,
@@ -182,7 +141,7 @@ impl Loopback {
         self.world().hull.controller().motion().target(axis).get()
     }
     fn output(&self, o: Output) -> bool {
-        self.world().hull.hw().outputs[o.index()]
+        self.world().hull.hw().levels[o.index()]
     }
     fn rejected(&self) -> [u16; 4] {
         self.world().hull.controller().counters().rejected
@@ -823,7 +782,7 @@ impl Lagging {
         let mut controller =
             hull_controller::Controller::new(Config::DEFAULT, Default::default()).unwrap();
         let mut board = Board {
-            adc: 443,
+            battery_raw: Some(443),
             ..Board::default()
         };
         controller.tick(Instant::from_millis(0), &mut board);

@@ -1,4 +1,5 @@
-//! Invariants of the whole controller, driven through [`Hull`] with a recording fake board:
+//! Invariants of the whole controller, driven through [`Hull`] with the recording fake board
+//! (`hull_sim::SimBoard`, its call log on):
 //!
 //! - the state machines to the millisecond, started just before the `u32` wrap: cannon pulse
 //!   and cooldown, blink 500/500, the battery check every 2000 ms, the motor ramp (5 % per
@@ -17,13 +18,11 @@
 #![cfg(feature = "ext")]
 
 use crc::{Crc, CRC_8_SMBUS};
-use hull_controller::hw::{
-    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, Watchdog,
-};
-use hull_controller::scale::{AdcRaw, Duty};
+use hull_controller::hw::{Motor, Output};
 use hull_controller::target::{BusEvent, Direction};
 use hull_controller::wire::response::{BatteryStatus, FixType, Gps, Position};
 use hull_controller::{Config, Hull, Instant};
+use hull_sim::SimBoard;
 use proptest::prelude::*;
 
 // ---- The protocol, restated -------------------------------------------------------------
@@ -114,79 +113,10 @@ fn duty_at(speed: i32, threshold: i32, cv: u16) -> i16 {
     (speed.signum() * d as i32) as i16
 }
 
-// ---- The recording fake board ----------------------------------------------------------
-
-#[derive(Debug, Default)]
-struct Board {
-    /// The duty last driven, per motor.
-    duty: [i16; 4],
-    /// The level last set, per output.
-    level: [bool; 6],
-    /// Every call, since the log was last cleared.
-    drives: Vec<(Motor, i16)>,
-    sets: Vec<(Output, bool)>,
-    /// What the ADC returns; `None`: no conversion ready.
-    battery_raw: Option<u16>,
-    /// Conversions handed out.
-    samples: u32,
-    /// Calls to `sample` that found no conversion.
-    not_ready: u32,
-    feeds: u32,
-    position: Option<Position>,
-    gps: Option<Gps>,
-}
-
-impl Motors for Board {
-    fn drive(&mut self, motor: Motor, duty: Duty) {
-        self.duty[motor.index()] = duty.get();
-        self.drives.push((motor, duty.get()));
-    }
-}
-
-impl Outputs for Board {
-    fn set(&mut self, output: Output, on: bool) {
-        self.level[output.index()] = on;
-        self.sets.push((output, on));
-    }
-}
-
-impl BatteryAdc for Board {
-    fn sample(&mut self) -> Option<AdcRaw> {
-        match self.battery_raw {
-            Some(r) => {
-                self.samples += 1;
-                AdcRaw::new(r)
-            }
-            None => {
-                self.not_ready += 1;
-                None
-            }
-        }
-    }
-}
-
-impl PositionSource for Board {
-    fn position(&mut self) -> Option<Position> {
-        self.position
-    }
-}
-
-impl GpsSource for Board {
-    fn gps(&mut self) -> Option<Gps> {
-        self.gps
-    }
-}
-
-impl Watchdog for Board {
-    fn feed(&mut self) {
-        self.feeds += 1;
-    }
-}
-
 // ---- The rig: a hull, a clock, and the master's transactions -------------------------------
 
 struct Rig {
-    hull: Hull<Board>,
+    hull: Hull<SimBoard>,
     now: u32,
 }
 
@@ -196,9 +126,9 @@ impl Rig {
     }
 
     fn with_config(start_ms: u32, config: Config) -> Rig {
-        let board = Board {
+        let board = SimBoard {
             battery_raw: Some(RAW_12V),
-            ..Board::default()
+            ..SimBoard::logging()
         };
         Rig {
             hull: Hull::new(config, Default::default(), board).unwrap(),
@@ -210,11 +140,11 @@ impl Rig {
         Instant::from_millis(self.now)
     }
 
-    fn board(&self) -> &Board {
+    fn board(&self) -> &SimBoard {
         self.hull.hw()
     }
 
-    fn board_mut(&mut self) -> &mut Board {
+    fn board_mut(&mut self) -> &mut SimBoard {
         self.hull.hw_mut()
     }
 
@@ -289,13 +219,11 @@ impl Rig {
     }
 
     fn level(&self, o: Output) -> bool {
-        self.board().level[o.index()]
+        self.board().levels[o.index()]
     }
 
     fn clear_log(&mut self) {
-        let b = self.board_mut();
-        b.drives.clear();
-        b.sets.clear();
+        self.board_mut().clear_log();
     }
 }
 
@@ -653,7 +581,7 @@ fn battery_check_every_2000_ms_across_the_wrap() {
         rig.run_ms(1);
         assert_eq!(
             rig.board().samples,
-            1 + dt / BATTERY_CHECK_MS,
+            u64::from(1 + dt / BATTERY_CHECK_MS),
             "samples at +{dt} ms"
         );
     }

@@ -12,14 +12,15 @@ use hull_controller::wire::LightMode;
 use hull_controller::{Config, Controller, Instant};
 
 mod common;
-use common::{Board, ADDR, RAW_12V};
+use common::{ADDR, RAW_12V};
+use hull_sim::SimBoard;
 
 /// A board: the target as its I2C interrupt drives it, and a main loop that runs after each
 /// transaction unless it is held busy.
 struct Bus {
     target: Target,
     ctl: Controller,
-    board: Board,
+    board: SimBoard,
     now: u32,
     busy: bool,
     nacks: usize,
@@ -30,9 +31,9 @@ impl Bus {
         let mut b = Bus {
             target: Target::new(ADDR, Responses::ZERO),
             ctl: Controller::new(Config::DEFAULT, ResetCause::PowerOn).unwrap(),
-            board: Board {
-                raw: RAW_12V,
-                ..Board::default()
+            board: SimBoard {
+                battery_raw: Some(RAW_12V),
+                ..SimBoard::logging()
             },
             now: 0,
             busy: false,

@@ -4,40 +4,11 @@
 //! no PEC framing (docs/protocol.md §5 is an extension, the spec's "Checksum Byte").
 #![cfg(not(feature = "ext"))]
 
-use hull_controller::hw::*;
-use hull_controller::scale::*;
+use hull_controller::hw::Output;
 use hull_controller::target::{BusEvent, Direction};
 use hull_controller::wire::{pec, Code};
 use hull_controller::{Config, Hull, Instant};
-
-#[derive(Default)]
-struct Board {
-    duty: [u8; 4],
-    laser: bool,
-}
-
-impl Motors for Board {
-    fn drive(&mut self, m: Motor, d: Duty) {
-        self.duty[m.index()] = d.magnitude();
-    }
-}
-impl Outputs for Board {
-    fn set(&mut self, o: Output, on: bool) {
-        if o == Output::Laser {
-            self.laser = on;
-        }
-    }
-}
-impl BatteryAdc for Board {
-    fn sample(&mut self) -> Option<AdcRaw> {
-        AdcRaw::new(443)
-    }
-}
-impl PositionSource for Board {}
-impl GpsSource for Board {}
-impl Watchdog for Board {
-    fn feed(&mut self) {}
-}
+use hull_sim::SimBoard as Board;
 
 const A: u8 = 0x08;
 
@@ -94,7 +65,7 @@ fn every_extension_code_is_an_unknown_command() {
             h.write(now, frame);
             // Ignored: no motion, no laser; the selection is still 0xE1.
             assert_eq!(h.hw().duty, [0; 4], "{frame:02x?}");
-            assert!(!h.hw().laser);
+            assert!(!h.hw().output(Output::Laser));
             assert_eq!(read(&mut h, 4), position, "{frame:02x?} kept the selection");
             let all = query(&mut h, 0xEF, 16);
             assert_eq!(all[14], 1, "{frame:02x?}: last error = unknown code");
@@ -108,11 +79,14 @@ fn v1_has_no_pec_framing() {
     let mut h = hull();
     let now = Instant::from_millis(0);
     h.write(now, &[0x30, 1]);
-    assert!(h.hw().laser);
+    assert!(h.hw().output(Output::Laser));
     // `[cmd, data, pec]`, its PEC right: a write of the wrong length, ignored, error 2.
     let p = pec::of_write(A, &[0x30, 0]);
     h.write(now, &[0x30, 0, p]);
-    assert!(h.hw().laser, "a v1 write with a PEC byte is not obeyed");
+    assert!(
+        h.hw().output(Output::Laser),
+        "a v1 write with a PEC byte is not obeyed"
+    );
     let all = query(&mut h, 0xEF, 16);
     assert_eq!(all[14], 2, "last error = wrong frame length");
     assert_eq!(all[0] & ERROR_STATE, ERROR_STATE);
@@ -160,10 +134,13 @@ fn an_open_write_is_abandoned_at_the_i2c_timeout() {
     h.tick(t(36));
     assert!(h.target().open_transaction().is_none(), "abandoned at +36");
     h.bus(t(36), BusEvent::Stop); // the master's late STOP
-    assert!(!h.hw().laser, "the partial write is dropped");
+    assert!(
+        !h.hw().output(Output::Laser),
+        "the partial write is dropped"
+    );
     let all = query_at(&mut h, t(37), 0xEF, 16);
     assert_eq!(all[14], 6, "last error: I2C timeout");
     assert_eq!(all[0] & ERROR_STATE, ERROR_STATE);
     h.write(t(38), &[0x30, 1]);
-    assert!(h.hw().laser);
+    assert!(h.hw().output(Output::Laser));
 }

@@ -2,8 +2,9 @@
 //! invariant, and the seed corpora (built from the spec's examples, and checked by this
 //! crate's `cargo test`).
 //!
-//! The harness drives a [`Hull`] with a recording fake board and keeps its own model of the
-//! master's transactions. Invariants, checked after every event and tick:
+//! The harness drives a [`Hull`] with the recording fake board (`hull_sim::SimBoard`, its call
+//! log on) and keeps its own model of the master's transactions. Invariants, checked after
+//! every event and tick:
 //!
 //! - nothing panics;
 //! - after `FF 00` (or a voltage fault) every motor duty the board receives is 0 until a
@@ -17,13 +18,11 @@
 //! library's property tests check against the protocol.
 
 use arbitrary::Arbitrary;
-use hull_controller::hw::{
-    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, Watchdog,
-};
-use hull_controller::scale::{AdcRaw, Duty};
+use hull_controller::hw::Output;
 use hull_controller::target::{BusEvent, Direction, RawFrame};
 use hull_controller::wire::{self, Axis, Command, DecodeError, Light, LightMode};
 use hull_controller::{Config, Hull, Instant};
+use hull_sim::SimBoard;
 
 /// Spec §1.
 pub const ADDR: u8 = 0x08;
@@ -101,38 +100,6 @@ const SWITCHED: [Output; 5] = [
     Output::RearLight,
 ];
 
-/// A board that records every call.
-#[derive(Debug, Default)]
-struct Board {
-    drives: Vec<(Motor, i16)>,
-    sets: Vec<(Output, bool)>,
-    battery_raw: u16,
-}
-
-impl Motors for Board {
-    fn drive(&mut self, motor: Motor, duty: Duty) {
-        self.drives.push((motor, duty.get()));
-    }
-}
-
-impl Outputs for Board {
-    fn set(&mut self, output: Output, on: bool) {
-        self.sets.push((output, on));
-    }
-}
-
-impl BatteryAdc for Board {
-    fn sample(&mut self) -> Option<AdcRaw> {
-        AdcRaw::new(self.battery_raw)
-    }
-}
-
-impl PositionSource for Board {}
-impl GpsSource for Board {}
-impl Watchdog for Board {
-    fn feed(&mut self) {}
-}
-
 fn motors_of(axis: Axis) -> [bool; 4] {
     match axis {
         Axis::Move | Axis::Turn => [true, true, false, false],
@@ -155,7 +122,7 @@ fn switches_on(c: Command) -> Option<usize> {
 
 /// The harness: the hull, its clock, and the model of what the master did.
 struct Run {
-    hull: Hull<Board>,
+    hull: Hull<SimBoard>,
     now: u32,
     writing: Option<Vec<u8>>,
     latched: bool,
@@ -165,10 +132,8 @@ struct Run {
 
 impl Run {
     fn new(start: u32) -> Run {
-        let board = Board {
-            battery_raw: 443, // 12.0 V with the spec's divider
-            ..Board::default()
-        };
+        // The battery ADC reads 443, 12.0 V with the spec's divider.
+        let board = SimBoard::logging();
         Run {
             hull: Hull::new(Config::DEFAULT, Default::default(), board).expect("default config"),
             now: start,
@@ -186,9 +151,7 @@ impl Run {
     }
 
     fn clear_log(&mut self) {
-        let b = self.hull.hw_mut();
-        b.drives.clear();
-        b.sets.clear();
+        self.hull.hw_mut().clear_log();
     }
 
     /// What the board received since the log was cleared must respect the model.
@@ -319,7 +282,7 @@ pub fn run(steps: &[Step]) {
                 r.event(e);
             }
             Step::Tick(dt) => r.tick(dt),
-            Step::Battery(raw) => r.hull.hw_mut().battery_raw = raw,
+            Step::Battery(raw) => r.hull.hw_mut().battery_raw = Some(raw),
         }
     }
     // Queries work, in E-stop too: close what is open, select Get Status, read it.
@@ -506,6 +469,7 @@ pub fn controller_seeds() -> Vec<(&'static str, Vec<Step>)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hull_controller::hw::Motor;
     use std::path::PathBuf;
 
     fn corpus(target: &str, name: &str) -> PathBuf {

@@ -1,15 +1,14 @@
 //! Shared by the integration tests: the protocol's numbers written out again from the spec
 //! and docs/protocol.md (not imported from the crate, so a wrong constant there cannot pass its
-//! own test), a recording board and a bench that plays bus transactions against `Hull`.
+//! own test), and a bench that plays bus transactions against `Hull` on the simulation
+//! crate's recording board (`hull_sim::SimBoard`).
 
 #![allow(dead_code)]
 
-use hull_controller::hw::{
-    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, ResetCause, Watchdog,
-};
-use hull_controller::scale::{AdcRaw, Duty};
+use hull_controller::hw::ResetCause;
 use hull_controller::target::{BusEvent, Direction};
 use hull_controller::{Config, Hull, Instant};
+use hull_sim::SimBoard;
 
 /// The hull's 7-bit address (spec §1).
 pub const ADDR: u8 = 0x08;
@@ -91,51 +90,10 @@ pub fn pec(bytes: &[u8]) -> u8 {
     crc::Crc::<u8>::new(&crc::CRC_8_SMBUS).checksum(bytes)
 }
 
-/// A board that records what the controller drives, by motor and output.
-#[derive(Debug, Clone, Default)]
-pub struct Board {
-    pub duty: [i16; 4],
-    pub levels: [bool; 6],
-    pub raw: u16,
-    pub feeds: u32,
-    /// Every change of an output's level, in order.
-    pub changes: Vec<(Output, bool)>,
-}
-
-impl Motors for Board {
-    fn drive(&mut self, motor: Motor, duty: Duty) {
-        self.duty[motor.index()] = duty.get();
-    }
-}
-
-impl Outputs for Board {
-    fn set(&mut self, output: Output, on: bool) {
-        if self.levels[output.index()] != on {
-            self.changes.push((output, on));
-        }
-        self.levels[output.index()] = on;
-    }
-}
-
-impl BatteryAdc for Board {
-    fn sample(&mut self) -> Option<AdcRaw> {
-        AdcRaw::new(self.raw)
-    }
-}
-
-impl PositionSource for Board {}
-impl GpsSource for Board {}
-
-impl Watchdog for Board {
-    fn feed(&mut self) {
-        self.feeds += 1;
-    }
-}
-
-/// `Hull` on a [`Board`] with a millisecond clock: power-on (`tick(start)`) at construction,
+/// `Hull` on a [`SimBoard`] (its call log on) with a millisecond clock: power-on (`tick(start)`) at construction,
 /// `run_ms` ticks every millisecond, transactions happen at the current time.
 pub struct Bench {
-    pub hull: Hull<Board>,
+    pub hull: Hull<SimBoard>,
     pub now: u32,
 }
 
@@ -158,9 +116,9 @@ impl Bench {
 
     /// Powers on at `start` ms with the battery ADC reading `raw`.
     pub fn at(start: u32, raw: u16) -> Bench {
-        let board = Board {
-            raw,
-            ..Board::default()
+        let board = SimBoard {
+            battery_raw: Some(raw),
+            ..SimBoard::logging()
         };
         let mut hull = Hull::new(Config::DEFAULT, ResetCause::PowerOn, board).unwrap();
         hull.tick(Instant::from_millis(start));
