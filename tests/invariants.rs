@@ -22,7 +22,7 @@ use hull_controller::hw::{Motor, Output};
 use hull_controller::target::{BusEvent, Direction};
 use hull_controller::wire::response::{BatteryStatus, FixType, Gps, Position};
 use hull_controller::{Config, Hull, Instant};
-use hull_sim::SimBoard;
+use hull_sim::{BusRecorder, SimBoard};
 use proptest::prelude::*;
 
 // ---- The protocol, restated -------------------------------------------------------------
@@ -1039,7 +1039,7 @@ fn classify(b: &[u8], pec_required: bool) -> Option<Seen> {
 /// The test's own model of what the master's events mean, and what the board may receive.
 struct Shadow {
     /// The open write's bytes.
-    writing: Option<Vec<u8>>,
+    writing: BusRecorder,
     /// The E-stop latch as the master sees it.
     latched: bool,
     /// Per motor: may be driven (no E-stop since, or a motion command since the resume).
@@ -1051,31 +1051,10 @@ struct Shadow {
 impl Shadow {
     fn new() -> Shadow {
         Shadow {
-            writing: None,
+            writing: BusRecorder::new(),
             latched: false,
             motor_ok: [true; 4],
             switch_ok: [true; 5],
-        }
-    }
-
-    /// The write an event closes, if any, and the new transaction state.
-    fn closes(&mut self, e: BusEvent) -> Option<Vec<u8>> {
-        match e {
-            BusEvent::Start(dir) => {
-                let closed = self.writing.take();
-                if dir == Direction::Write {
-                    self.writing = Some(Vec::new());
-                }
-                closed
-            }
-            BusEvent::Write(b) => {
-                if let Some(w) = &mut self.writing {
-                    w.push(b);
-                }
-                None
-            }
-            BusEvent::Read => None,
-            BusEvent::Stop => self.writing.take(),
         }
     }
 
@@ -1143,7 +1122,7 @@ impl Run {
         let before_ok = self.shadow.motor_ok;
         let was_estopped = self.rig.hull.controller().estopped();
         let pec_required = self.rig.hull.controller().options().pec_required;
-        let closed = self.shadow.closes(e);
+        let closed = self.shadow.writing.event(e);
         let out = self.rig.bus(e);
         let estopped = self.rig.hull.controller().estopped();
         match closed.as_deref().and_then(|b| classify(b, pec_required)) {
@@ -1190,7 +1169,7 @@ impl Run {
         self.rig.advance(dt as u32);
         self.rig.tick();
         if self.rig.hull.controller().counters().bus_timeouts != timeouts {
-            self.shadow.writing = None; // abandoned
+            self.shadow.writing.abandon(); // abandoned
         }
         if self.rig.hull.controller().estopped() && !self.shadow.latched {
             // Only a voltage fault latches from a tick.

@@ -22,7 +22,7 @@ use hull_controller::hw::Output;
 use hull_controller::target::{BusEvent, Direction, RawFrame};
 use hull_controller::wire::{self, Axis, Command, DecodeError, Light, LightMode};
 use hull_controller::{Config, Hull, Instant};
-use hull_sim::SimBoard;
+use hull_sim::{BusRecorder, SimBoard};
 
 /// Spec §1.
 pub const ADDR: u8 = 0x08;
@@ -124,7 +124,7 @@ fn switches_on(c: Command) -> Option<usize> {
 struct Run {
     hull: Hull<SimBoard>,
     now: u32,
-    writing: Option<Vec<u8>>,
+    writing: BusRecorder,
     latched: bool,
     motor_ok: [bool; 4],
     switch_ok: [bool; 5],
@@ -137,7 +137,7 @@ impl Run {
         Run {
             hull: Hull::new(Config::DEFAULT, Default::default(), board).expect("default config"),
             now: start,
-            writing: None,
+            writing: BusRecorder::new(),
             latched: false,
             motor_ok: [true; 4],
             switch_ok: [true; 5],
@@ -189,23 +189,7 @@ impl Run {
         let before = self.motor_ok;
         let was_estopped = self.hull.controller().estopped();
         let pec_required = self.hull.controller().options().pec_required;
-        let closed = match e {
-            BusEvent::Start(dir) => {
-                let closed = self.writing.take();
-                if dir == Direction::Write {
-                    self.writing = Some(Vec::new());
-                }
-                closed
-            }
-            BusEvent::Write(b) => {
-                if let Some(w) = &mut self.writing {
-                    w.push(b);
-                }
-                None
-            }
-            BusEvent::Read => None,
-            BusEvent::Stop => self.writing.take(),
-        };
+        let closed = self.writing.event(e);
         let out = self.hull.bus(Instant::from_millis(self.now), e);
         let estopped = self.hull.controller().estopped();
         let command = closed.as_deref().and_then(|bytes| {
@@ -257,7 +241,7 @@ impl Run {
         self.now = self.now.wrapping_add(dt as u32);
         self.hull.tick(Instant::from_millis(self.now));
         if self.hull.controller().counters().bus_timeouts != timeouts {
-            self.writing = None; // the open transaction was abandoned
+            self.writing.abandon(); // the open transaction was abandoned
         }
         if self.hull.controller().estopped() && !self.latched {
             let st = self.hull.controller().battery().status;

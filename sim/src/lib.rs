@@ -8,6 +8,8 @@
 //! - [`virtual_bus`]: [`VirtualHull`], the hull on a [`SimBoard`] behind an in-process
 //!   `embedded_hal::i2c::I2c` bus with a simulated µs clock, recording the bus events it
 //!   delivers when asked.
+//! - [`recorder`]: [`BusRecorder`], the master's write transactions as a stream of bus events
+//!   spells them (which frame an event closes), for harnesses that feed the target raw events.
 //! - [`script`]: the `.hull` bus-script language: [`script::parse`] into [`script::Cmd`]s, the
 //!   master's PEC ([`script::PecMode`]) and the read format ([`script::format_read`]). The
 //!   language is described in `examples/virtual_hull.rs` (`cargo doc --example
@@ -29,10 +31,12 @@
 pub mod board;
 pub mod json;
 pub mod plot;
+pub mod recorder;
 #[cfg(feature = "ext")]
 pub mod run;
 pub mod script;
 pub mod virtual_bus;
 
 pub use board::{SimBoard, DEFAULT_BATTERY_RAW};
+pub use recorder::BusRecorder;
 pub use virtual_bus::VirtualHull;
