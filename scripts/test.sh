@@ -2,7 +2,7 @@
 # The project's whole test suite, as CI runs it (after scripts/setup.sh):
 #
 #   bash scripts/test.sh            # everything
-#   bash scripts/test.sh core       # just the library: fmt, clippy, tests, no_std builds
+#   bash scripts/test.sh core       # the library and its simulation crate (sim/): fmt, clippy, tests, no_std builds
 #   bash scripts/test.sh cli        # the `hull` command-line tool
 #   bash scripts/test.sh cross      # `hull` built for the Pi (aarch64), run under qemu
 #   bash scripts/test.sh python     # the Python package: wheel, pytest over the virtual hull
@@ -28,6 +28,12 @@ if want core; then
   cargo test --all-features
   say "tests without the ext feature (protocol v1 only, as the ATmega328P budget build)"
   cargo test --no-default-features
+  say "simulation crate (sim/, hull-sim): clippy, tests, docs, with and without ext"
+  cargo clippy -p hull-sim --all-targets --features ext -- -D warnings
+  cargo clippy -p hull-sim --all-targets -- -D warnings
+  cargo test -p hull-sim --features ext
+  cargo test -p hull-sim
+  RUSTDOCFLAGS="-D warnings" cargo doc -p hull-sim --no-deps --features ext
   say "docs build without warnings"
   RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --all-features
   say "no_std: thumbv6m-none-eabi"
@@ -104,6 +110,9 @@ if want boards; then
   say "RP2040 firmware in rp2040js: I2C target model tests, emulation suite, budget report"
   # RP2040_BUDGET_ALLOW lists budgets the report may print as missed without failing (default:
   # rd_req, the one the board does not meet yet); empty gates them all.
+  # The script player reads scripts through the host's parser (sim/'s hull-script-json).
+  cargo build -p hull-sim --bin hull-script-json
+  export HULL_SCRIPT_JSON=$PWD/target/debug/hull-script-json
   (cd examples/rp2040-emu && node --test test/)
   (cd examples/rp2040-emu && RP2040_BUDGET_ALLOW=${RP2040_BUDGET_ALLOW-rd_req} node bin/report.js) \
     | tee target/perf/rp2040-emu.txt

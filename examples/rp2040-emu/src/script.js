@@ -1,7 +1,7 @@
 // Plays a virtual-hull script (examples/scripts/*.hull) on the emulated RP2040 and prints what
-// the host model prints (examples/virtual_hull/script.rs), so the two outputs compare byte for
-// byte. The language and its checks follow the host's parser; the timing follows the simavr
-// harness's runner (examples/simavr-harness/src/script.rs):
+// the host model prints (sim/, the simulation crate), so the two outputs compare byte for
+// byte. The script is parsed by the host's own parser (the `hull-script-json` binary of sim/);
+// the timing follows the simavr harness's runner (examples/simavr-harness/src/script.rs):
 //
 // Script time is the firmware's own clock (TIMER). The host model runs `tick(t)` and then every
 // bus transaction of millisecond t at the instant t, in no time. Here the runner runs until
@@ -26,8 +26,8 @@
 import { Hull, hostBatteryMv, ADDR, MS } from './hull.js';
 import { outputsLine } from './hull.js';
 import { write, read, writeRead } from './bus.js';
-
-export const MAX_READ = 255;
+import { execFileSync } from 'node:child_process';
+import { fileURLToPath } from 'node:url';
 
 export class ScriptError extends Error {
   constructor(line, msg) {
@@ -36,98 +36,33 @@ export class ScriptError extends Error {
   }
 }
 
-function hexByte(tok) {
-  if (/^[0-9a-fA-F]{1,2}$/.test(tok)) return parseInt(tok, 16);
-  throw new Error(`bad byte \`${tok}\`: one or two hex digits, without 0x`);
-}
+const root = fileURLToPath(new URL('../../../', import.meta.url));
+const parsed = new Map();
 
-function decimal(tok, what, lo, hi) {
-  if (!/^-?[0-9]+$/.test(tok)) throw new Error(`bad ${what} \`${tok}\`: a decimal number`);
-  const n = Number(tok);
-  if (n < lo || n > hi) throw new Error(`${what} \`${tok}\` out of range`);
-  return n;
-}
-
-function count(tok) {
-  const n = decimal(tok, 'byte count', 0, Number.MAX_SAFE_INTEGER);
-  if (n < 1 || n > MAX_READ) throw new Error(`byte count ${n} outside 1-${MAX_READ}`);
-  return n;
-}
-
-function arity(args, n, usage) {
-  if (args.length !== n) throw new Error(`usage: ${usage}`);
-}
-
-/** One line: a command object, or null for a blank or comment-only line. */
-export function parseLine(line) {
-  const trimmed = line.trim();
-  if (trimmed.startsWith('##')) return { op: 'echo', text: trimmed };
-  const hash = trimmed.indexOf('#');
-  const code = hash >= 0 ? trimmed.slice(0, hash) : trimmed;
-  const toks = code.split(/\s+/).filter(Boolean);
-  if (toks.length === 0) return null;
-  const [op, ...args] = toks;
-  switch (op) {
-    case 'run_ms':
-      arity(args, 1, 'run_ms N');
-      return { op, ms: decimal(args[0], 'duration', 0, 0xffffffff) };
-    case 'w':
-      return { op, bytes: args.map(hexByte) };
-    case 'r':
-      arity(args, 1, 'r N');
-      return { op, n: count(args[0]) };
-    case 'wr': {
-      if (args.length < 2) throw new Error('usage: wr B0 [B1 ...] N (at least one byte, then a count)');
-      const bytes = args.slice(0, -1).map(hexByte);
-      return { op, bytes, n: count(args[args.length - 1]) };
-    }
-    case 'outputs':
-      arity(args, 0, 'outputs');
-      return { op };
-    case 'pec':
-      if (args.length === 1 && (args[0] === 'on' || args[0] === 'off')) return { op, on: args[0] === 'on' };
-      throw new Error('usage: pec on|off');
-    case 'set': {
-      const [what, ...rest] = args;
-      switch (what) {
-        case 'battery_raw':
-          arity(rest, 1, 'set battery_raw N (0-1023)');
-          if (!/^-?[0-9]+$/.test(rest[0])) throw new Error(`bad battery_raw \`${rest[0]}\`: a decimal number`);
-          if (Number(rest[0]) > 1023 || Number(rest[0]) < 0) throw new Error(`battery_raw ${rest[0]} outside 0-1023`);
-          return { op: 'battery_raw', n: Number(rest[0]) };
-        case 'position':
-          arity(rest, 2, 'set position X Y (i16)');
-          return { op: 'position', x: decimal(rest[0], 'X', -32768, 32767), y: decimal(rest[1], 'Y', -32768, 32767) };
-        case 'gps':
-          arity(rest, 5, 'set gps LAT LON ALT FIX SATS (0.01 deg, 0.01 deg, m, 0-2, count)');
-          return { op: 'gps', args: rest };
-        case 'clock_ms':
-          arity(rest, 1, 'set clock_ms N');
-          return { op: 'clock_ms', ms: decimal(rest[0], 'clock_ms', 0, 0xffffffff) };
-        case undefined:
-          throw new Error('usage: set battery_raw|position|gps|clock_ms ...');
-        default:
-          throw new Error(`unknown setting \`${what}\``);
-      }
-    }
-    default:
-      throw new Error(`unknown command \`${op}\``);
-  }
-}
-
-/** A whole script: [{ line, cmd }]; the first bad line throws a ScriptError. */
+/**
+ * A whole script: [{ line, cmd }]; the first bad line throws a ScriptError. The host's own
+ * parser does the work: `hull-script-json` (sim/, the simulation crate) prints the parsed
+ * script as JSON (its `json` module lists the command objects). HULL_SCRIPT_JSON names a
+ * built binary; without it, cargo builds and runs it.
+ */
 export function parse(text) {
-  const out = [];
-  text.split('\n').forEach((l, i) => {
-    let cmd;
+  if (!parsed.has(text)) {
+    const bin = process.env.HULL_SCRIPT_JSON;
+    const [cmd, args] = bin
+      ? [bin, ['-']]
+      : ['cargo', ['run', '--quiet', '--manifest-path', root + 'sim/Cargo.toml', '--bin', 'hull-script-json', '--', '-']];
+    let out;
     try {
-      cmd = parseLine(l.replace(/\r$/, ''));
+      out = execFileSync(cmd, args, { input: text, encoding: 'utf8', stdio: ['pipe', 'pipe', 'inherit'] });
     } catch (e) {
-      throw new ScriptError(i + 1, e.message);
+      if (e.status !== 2 || !e.stdout) throw e; // 2: a bad line, reported in the JSON
+      out = e.stdout;
     }
-    if (cmd) out.push({ line: i + 1, cmd });
-  });
-  return out;
+    parsed.set(text, JSON.parse(out));
+  }
+  const doc = parsed.get(text);
+  if (doc.error) throw new ScriptError(doc.error.line, doc.error.msg);
+  return doc.cmds.map(({ line, cmd }) => ({ line, cmd: { ...cmd } }));
 }
 
 /** True when every line can be played on the board (no `set position`, no `set gps`). */
