@@ -19,6 +19,7 @@ use hull_controller::target::{BusEvent, Direction};
 use hull_controller::wire::response::{FixType, Gps, Position};
 use hull_controller::wire::{Axis, LightMode, Percent, Status};
 use hull_controller::{Config, Hull, Instant};
+use hull_sim::virtual_bus::play_transaction;
 use hull_sim::SimBoard as Board;
 
 /// The controller and the bus between it and the driver.
@@ -77,44 +78,38 @@ impl World {
         if address != self.address {
             return Err(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address));
         }
-        let mut dir = None;
-        for op in ops.iter_mut() {
-            match op {
-                Operation::Write(bytes) => {
-                    if dir != Some(Direction::Write) {
-                        self.event(BusEvent::Start(Direction::Write));
-                        dir = Some(Direction::Write);
-                    }
-                    let flip = self.corrupt_write.take();
-                    for (i, &b) in bytes.iter().enumerate() {
-                        let b = match flip {
-                            Some((j, mask)) if j == i => b ^ mask,
-                            _ => b,
-                        };
-                        self.event(BusEvent::Write(b));
-                    }
+        // A glitch flips a bit of byte `i` of the next write (or read) part, counted from its
+        // START.
+        let (mut flip, mut i) = (None, 0);
+        play_transaction(ops, |e| {
+            Ok::<_, ErrorKind>(match e {
+                BusEvent::Start(dir) => {
+                    (flip, i) = match dir {
+                        Direction::Write => (self.corrupt_write.take(), 0),
+                        Direction::Read => (self.corrupt_read.take(), 0),
+                    };
+                    self.event(e)
                 }
-                Operation::Read(buf) => {
-                    if dir != Some(Direction::Read) {
-                        self.event(BusEvent::Start(Direction::Read));
-                        dir = Some(Direction::Read);
-                    }
-                    let flip = self.corrupt_read.take();
-                    for (i, slot) in buf.iter_mut().enumerate() {
-                        let b = self.event(BusEvent::Read).unwrap_or(0xFF);
-                        *slot = match flip {
-                            Some((j, mask)) if j == i => b ^ mask,
-                            _ => b,
-                        };
-                    }
+                BusEvent::Write(b) => {
+                    let b = match flip {
+                        Some((j, mask)) if j == i => b ^ mask,
+                        _ => b,
+                    };
+                    i += 1;
+                    self.event(BusEvent::Write(b))
                 }
-            }
-        }
-        if dir.is_none() {
-            // An empty transaction: an address-only write, as i2cdetect probes.
-            self.event(BusEvent::Start(Direction::Write));
-        }
-        self.event(BusEvent::Stop);
+                BusEvent::Read => {
+                    let b = self.event(e).unwrap_or(0xFF);
+                    let b = match flip {
+                        Some((j, mask)) if j == i => b ^ mask,
+                        _ => b,
+                    };
+                    i += 1;
+                    Some(b)
+                }
+                BusEvent::Stop => self.event(e),
+            })
+        })?;
         Ok(())
     }
 }

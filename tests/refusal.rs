@@ -7,12 +7,13 @@
 use embedded_hal::i2c::{ErrorKind, ErrorType, I2c, NoAcknowledgeSource, Operation};
 use hull_controller::driver::HullController;
 use hull_controller::hw::{Output, ResetCause};
-use hull_controller::target::{Direction, Responses, Target, QUEUE};
+use hull_controller::target::{BusEvent, Responses, Target, QUEUE};
 use hull_controller::wire::LightMode;
 use hull_controller::{Config, Controller, Instant};
 
 mod common;
 use common::{ADDR, RAW_12V};
+use hull_sim::virtual_bus::play_transaction;
 use hull_sim::SimBoard;
 
 /// A board: the target as its I2C interrupt drives it, and a main loop that runs after each
@@ -67,37 +68,23 @@ impl I2c for Bus {
         if address != ADDR {
             return Err(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address));
         }
-        let mut dir = None;
-        for op in ops.iter_mut() {
-            match op {
-                Operation::Write(bytes) => {
-                    if dir != Some(Direction::Write) {
-                        self.target.start(Direction::Write);
-                        dir = Some(Direction::Write);
+        play_transaction(ops, |e| {
+            match e {
+                BusEvent::Start(dir) => self.target.start(dir),
+                BusEvent::Write(b) => {
+                    if !self.target.acks_next() {
+                        // The board NACKs this byte; the master stops.
+                        self.target.refused();
+                        self.nacks += 1;
+                        return Err(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Data));
                     }
-                    for &b in bytes.iter() {
-                        if !self.target.acks_next() {
-                            // The board NACKs this byte; the master stops.
-                            self.target.refused();
-                            self.nacks += 1;
-                            self.target.stop();
-                            return Err(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Data));
-                        }
-                        self.target.write(b);
-                    }
+                    self.target.write(b);
                 }
-                Operation::Read(buf) => {
-                    if dir != Some(Direction::Read) {
-                        self.target.start(Direction::Read);
-                        dir = Some(Direction::Read);
-                    }
-                    for slot in buf.iter_mut() {
-                        *slot = self.target.read_byte();
-                    }
-                }
+                BusEvent::Read => return Ok(Some(self.target.read_byte())),
+                BusEvent::Stop => self.target.stop(),
             }
-        }
-        self.target.stop();
+            Ok(None)
+        })?;
         if !self.busy {
             self.pass();
         }

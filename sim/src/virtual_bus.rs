@@ -12,9 +12,12 @@
 //! - The controller's main loop runs at every whole millisecond the clock passes
 //!   (`Hull::tick`), so ramps, blinks, the cannon's cool-down and the link-loss failsafe
 //!   happen in simulated time, deterministically.
+//! - [`play_transaction`] turns one transaction into bus events for any bus model (this one,
+//!   and the tests' buses that add NACKs or glitches).
 //! - It records the bus events it delivers while asked to ([`VirtualHull::record_events`],
 //!   [`VirtualHull::take_events`]).
 
+use std::convert::Infallible;
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use embedded_hal::delay::DelayNs;
@@ -65,43 +68,67 @@ impl World {
     }
 
     fn transaction(&mut self, ops: &mut [Operation<'_>]) {
+        let played = play_transaction(ops, |e| Ok::<_, Infallible>(self.event(e)));
+        let Ok(bytes) = played;
+        self.advance_us(bytes * BYTE_US);
+    }
+}
+
+/// Plays one I2C transaction, as embedded-hal's operations spell it, as the target's bus
+/// events, the way an I2C peripheral reports them: a START with the direction at the first
+/// operation and at every change of direction (a write followed by a read is a repeated
+/// START), one `Write(b)` per byte written, one `Read` per byte read, and a STOP at the end;
+/// no operation at all is an address-only write (as `i2cdetect` probes).
+///
+/// `event` delivers each event and says what a `Read` gets: `Ok(None)` where the target has
+/// nothing to send (the master reads 0xFF, SDA left high), or an error that ends the
+/// transaction there (a NACK): the master sends STOP, and that error is returned. Returns
+/// the bytes on the bus, each address byte included.
+pub fn play_transaction<E>(
+    ops: &mut [Operation<'_>],
+    mut event: impl FnMut(BusEvent) -> Result<Option<u8>, E>,
+) -> Result<u64, E> {
+    let mut played = || -> Result<u64, E> {
         let mut dir = None;
         let mut bytes = 0u64;
         for op in ops.iter_mut() {
             match op {
                 Operation::Write(data) => {
                     if dir != Some(Direction::Write) {
-                        self.event(BusEvent::Start(Direction::Write));
+                        event(BusEvent::Start(Direction::Write))?;
                         dir = Some(Direction::Write);
                         bytes += 1;
                     }
                     for &b in data.iter() {
-                        self.event(BusEvent::Write(b));
+                        event(BusEvent::Write(b))?;
+                        bytes += 1;
                     }
-                    bytes += data.len() as u64;
                 }
                 Operation::Read(buf) => {
                     if dir != Some(Direction::Read) {
-                        self.event(BusEvent::Start(Direction::Read));
+                        event(BusEvent::Start(Direction::Read))?;
                         dir = Some(Direction::Read);
                         bytes += 1;
                     }
                     for slot in buf.iter_mut() {
-                        // A target with nothing more to send leaves SDA high.
-                        *slot = self.event(BusEvent::Read).unwrap_or(0xFF);
+                        *slot = event(BusEvent::Read)?.unwrap_or(0xFF);
+                        bytes += 1;
                     }
-                    bytes += buf.len() as u64;
                 }
             }
         }
         if dir.is_none() {
-            // An empty transaction: an address-only write, as `i2cdetect` probes.
-            self.event(BusEvent::Start(Direction::Write));
+            event(BusEvent::Start(Direction::Write))?;
             bytes += 1;
         }
-        self.event(BusEvent::Stop);
-        self.advance_us(bytes * BYTE_US);
-    }
+        Ok(bytes)
+    };
+    let played = played();
+    // The STOP ends the transaction either way; a NACK's error is the one returned.
+    let stopped = event(BusEvent::Stop);
+    let bytes = played?;
+    stopped?;
+    Ok(bytes)
 }
 
 /// A shared handle on a simulated hull and its clock: the bus, the delay and the clock of a
@@ -227,5 +254,64 @@ impl I2c for VirtualHull {
 impl DelayNs for VirtualHull {
     fn delay_ns(&mut self, ns: u32) {
         self.world().advance_us(u64::from(ns).div_ceil(1000));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_transaction_is_played_as_the_targets_events() {
+        let vh = VirtualHull::new();
+        vh.record_events();
+        let mut bus = vh.clone();
+        let mut got = [0u8; 1];
+        bus.write_read(vh.address(), &[0xF0], &mut got).unwrap();
+        bus.transaction(vh.address(), &mut []).unwrap();
+        use BusEvent::*;
+        assert_eq!(
+            vh.take_events(),
+            [
+                Start(Direction::Write),
+                Write(0xF0),
+                Start(Direction::Read),
+                Read,
+                Stop,
+                Start(Direction::Write),
+                Stop
+            ]
+        );
+        // Four bytes on the bus, address bytes included, then the address-only write: 450 µs.
+        assert_eq!(vh.now_us(), 5 * BYTE_US);
+        assert!(vh.take_events().is_empty());
+        // Another address: not acknowledged, and nothing reaches the hull.
+        assert_eq!(
+            bus.write(0x09, &[0xF0]),
+            Err(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address))
+        );
+        assert!(vh.take_events().is_empty());
+    }
+
+    #[test]
+    fn an_error_ends_the_transaction_with_a_stop() {
+        let mut seen = Vec::new();
+        let mut buf = [0u8; 2];
+        let mut ops = [Operation::Write(&[1, 2, 3]), Operation::Read(&mut buf)];
+        let r = play_transaction(&mut ops, |e| {
+            seen.push(e);
+            if e == BusEvent::Write(2) {
+                Err("nack")
+            } else {
+                Ok(None)
+            }
+        });
+        assert_eq!(r, Err("nack"));
+        use BusEvent::*;
+        assert_eq!(seen, [Start(Direction::Write), Write(1), Write(2), Stop]);
+        // Nothing to send reads as 0xFF.
+        let mut buf = [0u8; 2];
+        let n = play_transaction(&mut [Operation::Read(&mut buf)], |_| Ok::<_, ()>(None));
+        assert_eq!((n, buf), (Ok(3), [0xFF, 0xFF]));
     }
 }
