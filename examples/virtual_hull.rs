@@ -1,9 +1,10 @@
 //! # The virtual hull: the hull controller on the host, with no hardware
 //!
-//! Runs `hull_controller::Hull` on simulated hardware (`SimBoard`: motor duties and output
-//! levels recorded, battery ADC, position and GPS settable, watchdog feeds counted) and a
-//! simulated millisecond clock, and plays a bus script: the bytes a master (the Raspberry Pi)
-//! would put on the I2C bus, and what it would read back.
+//! Runs `hull_controller::Hull` on simulated hardware (`hull_sim::SimBoard`, the simulation
+//! crate's board: motor duties and output levels recorded, battery ADC, position and GPS
+//! settable, watchdog feeds counted) and a simulated millisecond clock (`hull_sim::run`), and
+//! plays a bus script: the bytes a master (the Raspberry Pi) would put on the I2C bus, and what
+//! it would read back.
 //!
 //! ```text
 //! cargo run --example virtual_hull -- examples/scripts/spec_python.hull

@@ -2,7 +2,7 @@
 //! [`ScriptError`] naming its line number), [`PecMode`] is the master's SMBus PEC as `pec on`
 //! / `pec off` set it, and [`format_read`] prints a read. The runner that plays a parsed
 //! script on the controller is [`crate::run`]; the emulation harnesses play the same
-//! [`Cmd`]s on the firmware. The language is described in the crate docs.
+//! [`Cmd`]s on the firmware. The language is described in `examples/virtual_hull.rs`.
 
 use std::fmt;
 
