@@ -7,7 +7,8 @@
 //!   on one type, with an optional log of every call).
 //! - [`virtual_bus`]: [`VirtualHull`], the hull on a [`SimBoard`] behind an in-process
 //!   `embedded_hal::i2c::I2c` bus with a simulated µs clock, recording the bus events it
-//!   delivers when asked.
+//!   delivers when asked; [`virtual_bus::play_transaction`], one transaction as the target's
+//!   bus events, for any bus model (the tests' buses with NACKs or glitches too).
 //! - [`recorder`]: [`BusRecorder`], the master's write transactions as a stream of bus events
 //!   spells them (which frame an event closes), for harnesses that feed the target raw events.
 //! - [`script`]: the `.hull` bus-script language: [`script::parse`] into [`script::Cmd`]s, the
