@@ -14,53 +14,13 @@ use std::rc::Rc;
 
 use embedded_hal::i2c::{ErrorKind, ErrorType, I2c, NoAcknowledgeSource, Operation};
 use hull_controller::driver::{Error, HullController};
-use hull_controller::hw::{
-    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, Watchdog,
-};
-use hull_controller::scale::{AdcRaw, Duty};
+use hull_controller::hw::{Motor, Output};
 use hull_controller::target::{BusEvent, Direction};
 use hull_controller::wire::response::{FixType, Gps, Position};
 use hull_controller::wire::{Axis, LightMode, Percent, Status};
 use hull_controller::{Config, Hull, Instant};
-
-/// A board whose inputs the test sets and whose outputs it reads.
-#[derive(Debug, Default)]
-struct Board {
-    adc: u16,
-    position: Option<Position>,
-    gps: Option<Gps>,
-    duty: [Duty; 4],
-    outputs: [bool; 6],
-}
-
-impl Motors for Board {
-    fn drive(&mut self, motor: Motor, duty: Duty) {
-        self.duty[motor.index()] = duty;
-    }
-}
-impl Outputs for Board {
-    fn set(&mut self, output: Output, on: bool) {
-        self.outputs[output.index()] = on;
-    }
-}
-impl BatteryAdc for Board {
-    fn sample(&mut self) -> Option<AdcRaw> {
-        AdcRaw::new(self.adc)
-    }
-}
-impl PositionSource for Board {
-    fn position(&mut self) -> Option<Position> {
-        self.position
-    }
-}
-impl GpsSource for Board {
-    fn gps(&mut self) -> Option<Gps> {
-        self.gps
-    }
-}
-impl Watchdog for Board {
-    fn feed(&mut self) {}
-}
+use hull_sim::virtual_bus::play_transaction;
+use hull_sim::SimBoard as Board;
 
 /// The controller and the bus between it and the driver.
 struct World {
@@ -78,7 +38,7 @@ impl World {
     fn new() -> World {
         let board = Board {
             // 443 counts ≈ 12.0 V with the spec's divider: healthy, relay closed.
-            adc: 443,
+            battery_raw: Some(443),
             position: Some(Position { x: -120, y: 4500 }),
             gps: Some(Gps {
                 lat_centideg: 5152,
@@ -118,44 +78,38 @@ impl World {
         if address != self.address {
             return Err(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address));
         }
-        let mut dir = None;
-        for op in ops.iter_mut() {
-            match op {
-                Operation::Write(bytes) => {
-                    if dir != Some(Direction::Write) {
-                        self.event(BusEvent::Start(Direction::Write));
-                        dir = Some(Direction::Write);
-                    }
-                    let flip = self.corrupt_write.take();
-                    for (i, &b) in bytes.iter().enumerate() {
-                        let b = match flip {
-                            Some((j, mask)) if j == i => b ^ mask,
-                            _ => b,
-                        };
-                        self.event(BusEvent::Write(b));
-                    }
+        // A glitch flips a bit of byte `i` of the next write (or read) part, counted from its
+        // START.
+        let (mut flip, mut i) = (None, 0);
+        play_transaction(ops, |e| {
+            Ok::<_, ErrorKind>(match e {
+                BusEvent::Start(dir) => {
+                    (flip, i) = match dir {
+                        Direction::Write => (self.corrupt_write.take(), 0),
+                        Direction::Read => (self.corrupt_read.take(), 0),
+                    };
+                    self.event(e)
                 }
-                Operation::Read(buf) => {
-                    if dir != Some(Direction::Read) {
-                        self.event(BusEvent::Start(Direction::Read));
-                        dir = Some(Direction::Read);
-                    }
-                    let flip = self.corrupt_read.take();
-                    for (i, slot) in buf.iter_mut().enumerate() {
-                        let b = self.event(BusEvent::Read).unwrap_or(0xFF);
-                        *slot = match flip {
-                            Some((j, mask)) if j == i => b ^ mask,
-                            _ => b,
-                        };
-                    }
+                BusEvent::Write(b) => {
+                    let b = match flip {
+                        Some((j, mask)) if j == i => b ^ mask,
+                        _ => b,
+                    };
+                    i += 1;
+                    self.event(BusEvent::Write(b))
                 }
-            }
-        }
-        if dir.is_none() {
-            // An empty transaction: an address-only write, as i2cdetect probes.
-            self.event(BusEvent::Start(Direction::Write));
-        }
-        self.event(BusEvent::Stop);
+                BusEvent::Read => {
+                    let b = self.event(e).unwrap_or(0xFF);
+                    let b = match flip {
+                        Some((j, mask)) if j == i => b ^ mask,
+                        _ => b,
+                    };
+                    i += 1;
+                    Some(b)
+                }
+                BusEvent::Stop => self.event(e),
+            })
+        })?;
         Ok(())
     }
 }
@@ -182,7 +136,7 @@ impl Loopback {
         self.world().hull.controller().motion().target(axis).get()
     }
     fn output(&self, o: Output) -> bool {
-        self.world().hull.hw().outputs[o.index()]
+        self.world().hull.hw().levels[o.index()]
     }
     fn rejected(&self) -> [u16; 4] {
         self.world().hull.controller().counters().rejected
@@ -823,7 +777,7 @@ impl Lagging {
         let mut controller =
             hull_controller::Controller::new(Config::DEFAULT, Default::default()).unwrap();
         let mut board = Board {
-            adc: 443,
+            battery_raw: Some(443),
             ..Board::default()
         };
         controller.tick(Instant::from_millis(0), &mut board);

@@ -2,8 +2,9 @@
 //! invariant, and the seed corpora (built from the spec's examples, and checked by this
 //! crate's `cargo test`).
 //!
-//! The harness drives a [`Hull`] with a recording fake board and keeps its own model of the
-//! master's transactions. Invariants, checked after every event and tick:
+//! The harness drives a [`Hull`] with the recording fake board (`hull_sim::SimBoard`, its call
+//! log on) and keeps its own model of the master's transactions. Invariants, checked after
+//! every event and tick:
 //!
 //! - nothing panics;
 //! - after `FF 00` (or a voltage fault) every motor duty the board receives is 0 until a
@@ -17,13 +18,11 @@
 //! library's property tests check against the protocol.
 
 use arbitrary::Arbitrary;
-use hull_controller::hw::{
-    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, Watchdog,
-};
-use hull_controller::scale::{AdcRaw, Duty};
+use hull_controller::hw::Output;
 use hull_controller::target::{BusEvent, Direction, RawFrame};
 use hull_controller::wire::{self, Axis, Command, DecodeError, Light, LightMode};
 use hull_controller::{Config, Hull, Instant};
+use hull_sim::{BusRecorder, SimBoard};
 
 /// Spec §1.
 pub const ADDR: u8 = 0x08;
@@ -101,38 +100,6 @@ const SWITCHED: [Output; 5] = [
     Output::RearLight,
 ];
 
-/// A board that records every call.
-#[derive(Debug, Default)]
-struct Board {
-    drives: Vec<(Motor, i16)>,
-    sets: Vec<(Output, bool)>,
-    battery_raw: u16,
-}
-
-impl Motors for Board {
-    fn drive(&mut self, motor: Motor, duty: Duty) {
-        self.drives.push((motor, duty.get()));
-    }
-}
-
-impl Outputs for Board {
-    fn set(&mut self, output: Output, on: bool) {
-        self.sets.push((output, on));
-    }
-}
-
-impl BatteryAdc for Board {
-    fn sample(&mut self) -> Option<AdcRaw> {
-        AdcRaw::new(self.battery_raw)
-    }
-}
-
-impl PositionSource for Board {}
-impl GpsSource for Board {}
-impl Watchdog for Board {
-    fn feed(&mut self) {}
-}
-
 fn motors_of(axis: Axis) -> [bool; 4] {
     match axis {
         Axis::Move | Axis::Turn => [true, true, false, false],
@@ -155,9 +122,9 @@ fn switches_on(c: Command) -> Option<usize> {
 
 /// The harness: the hull, its clock, and the model of what the master did.
 struct Run {
-    hull: Hull<Board>,
+    hull: Hull<SimBoard>,
     now: u32,
-    writing: Option<Vec<u8>>,
+    writing: BusRecorder,
     latched: bool,
     motor_ok: [bool; 4],
     switch_ok: [bool; 5],
@@ -165,14 +132,12 @@ struct Run {
 
 impl Run {
     fn new(start: u32) -> Run {
-        let board = Board {
-            battery_raw: 443, // 12.0 V with the spec's divider
-            ..Board::default()
-        };
+        // The battery ADC reads 443, 12.0 V with the spec's divider.
+        let board = SimBoard::logging();
         Run {
             hull: Hull::new(Config::DEFAULT, Default::default(), board).expect("default config"),
             now: start,
-            writing: None,
+            writing: BusRecorder::new(),
             latched: false,
             motor_ok: [true; 4],
             switch_ok: [true; 5],
@@ -186,9 +151,7 @@ impl Run {
     }
 
     fn clear_log(&mut self) {
-        let b = self.hull.hw_mut();
-        b.drives.clear();
-        b.sets.clear();
+        self.hull.hw_mut().clear_log();
     }
 
     /// What the board received since the log was cleared must respect the model.
@@ -226,23 +189,7 @@ impl Run {
         let before = self.motor_ok;
         let was_estopped = self.hull.controller().estopped();
         let pec_required = self.hull.controller().options().pec_required;
-        let closed = match e {
-            BusEvent::Start(dir) => {
-                let closed = self.writing.take();
-                if dir == Direction::Write {
-                    self.writing = Some(Vec::new());
-                }
-                closed
-            }
-            BusEvent::Write(b) => {
-                if let Some(w) = &mut self.writing {
-                    w.push(b);
-                }
-                None
-            }
-            BusEvent::Read => None,
-            BusEvent::Stop => self.writing.take(),
-        };
+        let closed = self.writing.event(e);
         let out = self.hull.bus(Instant::from_millis(self.now), e);
         let estopped = self.hull.controller().estopped();
         let command = closed.as_deref().and_then(|bytes| {
@@ -294,7 +241,7 @@ impl Run {
         self.now = self.now.wrapping_add(dt as u32);
         self.hull.tick(Instant::from_millis(self.now));
         if self.hull.controller().counters().bus_timeouts != timeouts {
-            self.writing = None; // the open transaction was abandoned
+            self.writing.abandon(); // the open transaction was abandoned
         }
         if self.hull.controller().estopped() && !self.latched {
             let st = self.hull.controller().battery().status;
@@ -319,7 +266,7 @@ pub fn run(steps: &[Step]) {
                 r.event(e);
             }
             Step::Tick(dt) => r.tick(dt),
-            Step::Battery(raw) => r.hull.hw_mut().battery_raw = raw,
+            Step::Battery(raw) => r.hull.hw_mut().battery_raw = Some(raw),
         }
     }
     // Queries work, in E-stop too: close what is open, select Get Status, read it.
@@ -506,6 +453,7 @@ pub fn controller_seeds() -> Vec<(&'static str, Vec<Step>)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hull_controller::hw::Motor;
     use std::path::PathBuf;
 
     fn corpus(target: &str, name: &str) -> PathBuf {

@@ -1,11 +1,7 @@
-//! The virtual hull behind `hull --virtual` and `Hull.virtual()` in Python: the controller
-//! (`hull_controller::Hull`) on simulated hardware with a simulated clock, reached through an
-//! in-process [`embedded_hal::i2c::I2c`] bus.
+//! [`VirtualHull`], the virtual hull behind `hull --virtual` and `Hull.virtual()` in Python:
+//! the controller (`hull_controller::Hull`) on a [`SimBoard`] with a simulated clock, reached
+//! through an in-process [`embedded_hal::i2c::I2c`] bus.
 //!
-//! - [`SimBoard`] implements every trait of `hull_controller::hw`: it records the signed duty
-//!   each motor was last driven at and the level of each switched output, and its inputs
-//!   (battery ADC, position, GPS) are plain fields. It is the board of the `virtual_hull`
-//!   example.
 //! - [`VirtualHull`] is a shared handle on the hull and its clock. It is the bus
 //!   ([`embedded_hal::i2c::I2c`]): each transaction is turned into the target's bus events
 //!   (START with the direction, one event per byte, repeated START at a change of direction,
@@ -16,128 +12,21 @@
 //! - The controller's main loop runs at every whole millisecond the clock passes
 //!   (`Hull::tick`), so ramps, blinks, the cannon's cool-down and the link-loss failsafe
 //!   happen in simulated time, deterministically.
+//! - [`play_transaction`] turns one transaction into bus events for any bus model (this one,
+//!   and the tests' buses that add NACKs or glitches).
+//! - It records the bus events it delivers while asked to ([`VirtualHull::record_events`],
+//!   [`VirtualHull::take_events`]).
 
+use std::convert::Infallible;
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use embedded_hal::delay::DelayNs;
 use embedded_hal::i2c::{ErrorKind, ErrorType, I2c, NoAcknowledgeSource, Operation};
-use hull_controller::hw::{
-    BatteryAdc, GpsSource, Motor, Motors, Output, Outputs, PositionSource, ResetCause, Watchdog,
-};
-use hull_controller::scale::{AdcRaw, Duty};
+use hull_controller::hw::ResetCause;
 use hull_controller::target::{BusEvent, Direction};
-use hull_controller::wire::response::{Gps, Position};
 use hull_controller::{Config, Hull, Instant};
 
-/// The battery ADC reading a fresh board returns: 443 of 1023 is 12.01 V with the spec's
-/// divider (Vref 5 V, R1 100 kΩ, R2 22 kΩ, spec §6.2), a healthy battery at the nominal
-/// 12.0 V of the battery compensation.
-pub const DEFAULT_BATTERY_RAW: u16 = 443;
-
-/// Simulated hardware. See the module docs.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct SimBoard {
-    /// Signed duty last driven, by motor: left, right, rotate, elevate.
-    pub duty: [i16; 4],
-    /// Level last set, by output: laser, IR, cannon, front, rear, relay.
-    pub levels: [bool; 6],
-    /// What the battery ADC reads (0–1023).
-    pub battery_raw: u16,
-    /// What the position source reports; `None`: no source.
-    pub position: Option<Position>,
-    /// What the GPS source reports; `None`: no receiver.
-    pub gps: Option<Gps>,
-    /// Watchdog feeds so far.
-    pub feeds: u64,
-    /// Battery ADC samples taken so far.
-    pub samples: u64,
-}
-
-impl Default for SimBoard {
-    fn default() -> Self {
-        SimBoard::new()
-    }
-}
-
-impl SimBoard {
-    /// Everything off, a healthy battery, no position source, no GPS receiver.
-    pub fn new() -> SimBoard {
-        SimBoard {
-            duty: [0; 4],
-            levels: [false; 6],
-            battery_raw: DEFAULT_BATTERY_RAW,
-            position: None,
-            gps: None,
-            feeds: 0,
-            samples: 0,
-        }
-    }
-
-    /// The signed duty `m` was last driven at.
-    pub fn motor(&self, m: Motor) -> i16 {
-        self.duty[m.index()]
-    }
-
-    /// The level `o` was last set to.
-    pub fn output(&self, o: Output) -> bool {
-        self.levels[o.index()]
-    }
-
-    /// The `outputs` line of the script language.
-    pub fn outputs_line(&self) -> String {
-        let b = |o| u8::from(self.output(o));
-        format!(
-            "outputs left={} right={} rotate={} elevate={} laser={} ir={} cannon={} front={} rear={} relay={}",
-            self.motor(Motor::Left),
-            self.motor(Motor::Right),
-            self.motor(Motor::Rotate),
-            self.motor(Motor::Elevate),
-            b(Output::Laser),
-            b(Output::Ir),
-            b(Output::Cannon),
-            b(Output::FrontLight),
-            b(Output::RearLight),
-            b(Output::Relay),
-        )
-    }
-}
-
-impl Motors for SimBoard {
-    fn drive(&mut self, motor: Motor, duty: Duty) {
-        self.duty[motor.index()] = duty.get();
-    }
-}
-
-impl Outputs for SimBoard {
-    fn set(&mut self, output: Output, on: bool) {
-        self.levels[output.index()] = on;
-    }
-}
-
-impl BatteryAdc for SimBoard {
-    fn sample(&mut self) -> Option<AdcRaw> {
-        self.samples += 1;
-        AdcRaw::new(self.battery_raw)
-    }
-}
-
-impl PositionSource for SimBoard {
-    fn position(&mut self) -> Option<Position> {
-        self.position
-    }
-}
-
-impl GpsSource for SimBoard {
-    fn gps(&mut self) -> Option<Gps> {
-        self.gps
-    }
-}
-
-impl Watchdog for SimBoard {
-    fn feed(&mut self) {
-        self.feeds += 1;
-    }
-}
+use crate::board::SimBoard;
 
 /// Microseconds one byte takes on a 100 kHz bus: 8 data bits and the acknowledge bit.
 pub const BYTE_US: u64 = 90;
@@ -150,6 +39,8 @@ struct World {
     now_us: u64,
     /// The last millisecond the controller's main loop ran at.
     ticked_ms: u64,
+    /// The bus events delivered, while recording.
+    events: Option<Vec<BusEvent>>,
 }
 
 impl World {
@@ -169,48 +60,75 @@ impl World {
     }
 
     fn event(&mut self, e: BusEvent) -> Option<u8> {
+        if let Some(log) = &mut self.events {
+            log.push(e);
+        }
         let now = self.instant();
         self.hull.bus(now, e)
     }
 
     fn transaction(&mut self, ops: &mut [Operation<'_>]) {
+        let played = play_transaction(ops, |e| Ok::<_, Infallible>(self.event(e)));
+        let Ok(bytes) = played;
+        self.advance_us(bytes * BYTE_US);
+    }
+}
+
+/// Plays one I2C transaction, as embedded-hal's operations spell it, as the target's bus
+/// events, the way an I2C peripheral reports them: a START with the direction at the first
+/// operation and at every change of direction (a write followed by a read is a repeated
+/// START), one `Write(b)` per byte written, one `Read` per byte read, and a STOP at the end;
+/// no operation at all is an address-only write (as `i2cdetect` probes).
+///
+/// `event` delivers each event and says what a `Read` gets: `Ok(None)` where the target has
+/// nothing to send (the master reads 0xFF, SDA left high), or an error that ends the
+/// transaction there (a NACK): the master sends STOP, and that error is returned. Returns
+/// the bytes on the bus, each address byte included.
+pub fn play_transaction<E>(
+    ops: &mut [Operation<'_>],
+    mut event: impl FnMut(BusEvent) -> Result<Option<u8>, E>,
+) -> Result<u64, E> {
+    let mut played = || -> Result<u64, E> {
         let mut dir = None;
         let mut bytes = 0u64;
         for op in ops.iter_mut() {
             match op {
                 Operation::Write(data) => {
                     if dir != Some(Direction::Write) {
-                        self.event(BusEvent::Start(Direction::Write));
+                        event(BusEvent::Start(Direction::Write))?;
                         dir = Some(Direction::Write);
                         bytes += 1;
                     }
                     for &b in data.iter() {
-                        self.event(BusEvent::Write(b));
+                        event(BusEvent::Write(b))?;
+                        bytes += 1;
                     }
-                    bytes += data.len() as u64;
                 }
                 Operation::Read(buf) => {
                     if dir != Some(Direction::Read) {
-                        self.event(BusEvent::Start(Direction::Read));
+                        event(BusEvent::Start(Direction::Read))?;
                         dir = Some(Direction::Read);
                         bytes += 1;
                     }
                     for slot in buf.iter_mut() {
-                        // A target with nothing more to send leaves SDA high.
-                        *slot = self.event(BusEvent::Read).unwrap_or(0xFF);
+                        *slot = event(BusEvent::Read)?.unwrap_or(0xFF);
+                        bytes += 1;
                     }
-                    bytes += buf.len() as u64;
                 }
             }
         }
         if dir.is_none() {
-            // An empty transaction: an address-only write, as `i2cdetect` probes.
-            self.event(BusEvent::Start(Direction::Write));
+            event(BusEvent::Start(Direction::Write))?;
             bytes += 1;
         }
-        self.event(BusEvent::Stop);
-        self.advance_us(bytes * BYTE_US);
-    }
+        Ok(bytes)
+    };
+    let played = played();
+    // The STOP ends the transaction either way; a NACK's error is the one returned.
+    let stopped = event(BusEvent::Stop);
+    let bytes = played?;
+    stopped?;
+    Ok(bytes)
 }
 
 /// A shared handle on a simulated hull and its clock: the bus, the delay and the clock of a
@@ -245,6 +163,7 @@ impl VirtualHull {
                 hull,
                 now_us: 0,
                 ticked_ms: 0,
+                events: None,
             })),
             address: config.address,
         }
@@ -292,6 +211,22 @@ impl VirtualHull {
         f(self.world().hull.hw_mut())
     }
 
+    /// Starts recording every bus event delivered to the hull (again empty if it was
+    /// recording).
+    pub fn record_events(&self) {
+        self.world().events = Some(Vec::new());
+    }
+
+    /// The bus events delivered since recording started or since the last call, in order
+    /// (none when not recording).
+    pub fn take_events(&self) -> Vec<BusEvent> {
+        self.world()
+            .events
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
+    }
+
     /// A millisecond clock on the simulated time, for `HullController::with_spacing`.
     pub fn clock(&self) -> impl FnMut() -> u32 + Send + 'static {
         let hull = self.clone();
@@ -319,5 +254,64 @@ impl I2c for VirtualHull {
 impl DelayNs for VirtualHull {
     fn delay_ns(&mut self, ns: u32) {
         self.world().advance_us(u64::from(ns).div_ceil(1000));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_transaction_is_played_as_the_targets_events() {
+        let vh = VirtualHull::new();
+        vh.record_events();
+        let mut bus = vh.clone();
+        let mut got = [0u8; 1];
+        bus.write_read(vh.address(), &[0xF0], &mut got).unwrap();
+        bus.transaction(vh.address(), &mut []).unwrap();
+        use BusEvent::*;
+        assert_eq!(
+            vh.take_events(),
+            [
+                Start(Direction::Write),
+                Write(0xF0),
+                Start(Direction::Read),
+                Read,
+                Stop,
+                Start(Direction::Write),
+                Stop
+            ]
+        );
+        // Four bytes on the bus, address bytes included, then the address-only write: 450 µs.
+        assert_eq!(vh.now_us(), 5 * BYTE_US);
+        assert!(vh.take_events().is_empty());
+        // Another address: not acknowledged, and nothing reaches the hull.
+        assert_eq!(
+            bus.write(0x09, &[0xF0]),
+            Err(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address))
+        );
+        assert!(vh.take_events().is_empty());
+    }
+
+    #[test]
+    fn an_error_ends_the_transaction_with_a_stop() {
+        let mut seen = Vec::new();
+        let mut buf = [0u8; 2];
+        let mut ops = [Operation::Write(&[1, 2, 3]), Operation::Read(&mut buf)];
+        let r = play_transaction(&mut ops, |e| {
+            seen.push(e);
+            if e == BusEvent::Write(2) {
+                Err("nack")
+            } else {
+                Ok(None)
+            }
+        });
+        assert_eq!(r, Err("nack"));
+        use BusEvent::*;
+        assert_eq!(seen, [Start(Direction::Write), Write(1), Write(2), Stop]);
+        // Nothing to send reads as 0xFF.
+        let mut buf = [0u8; 2];
+        let n = play_transaction(&mut [Operation::Read(&mut buf)], |_| Ok::<_, ()>(None));
+        assert_eq!((n, buf), (Ok(3), [0xFF, 0xFF]));
     }
 }
