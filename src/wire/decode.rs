@@ -1,0 +1,567 @@
+//! Decoding one write into a [`Frame`]: [`decode`], with the PEC check and the fused protocol-v1
+//! check the controller of a v1 build obeys from ([`check_v1`], [`v1_command`]).
+
+#[cfg(not(feature = "ext"))]
+use super::ErrorCode;
+use super::{
+    pec, Axis, Command, DecodeError, Frame, Light, LightMode, Query, WireScale, PEC_FRAMING,
+};
+#[cfg(feature = "ext")]
+use super::{response, CentiPercent, LinkTimeout, Setting};
+
+/// Checks the optional PEC byte of a frame whose payload is `bytes[..payload]`.
+fn check_pec(address: u8, bytes: &[u8], payload: usize) -> Result<bool, DecodeError> {
+    match bytes.get(payload) {
+        None => Ok(false),
+        Some(&received) => {
+            let expected = pec::of_write(address, bytes.get(..payload).unwrap_or(&[]));
+            if cfg!(fuzzing) || expected == received {
+                Ok(true)
+            } else {
+                Err(DecodeError::PecMismatch { expected, received })
+            }
+        }
+    }
+}
+
+#[cfg(feature = "ext")]
+/// The codes whose data is a little-endian `u16`/`i16` (**ext**): `[code, lo, hi, pec]`, the
+/// PEC not optional ([`Code::pec_always`]). `None` for every other code.
+fn decode16(address: u8, code: u8, bytes: &[u8]) -> Option<Result<Frame, DecodeError>> {
+    // 0x12 Rotate, 0x13 Elevate, 0x22 Move, 0x23 Turn; 0x50 telemetry select, 0x61 link timeout.
+    let axis = match code {
+        0x12 | 0x13 | 0x22 | 0x23 => Some(axis_of(code)),
+        0x50 | 0x61 => None,
+        _ => return None,
+    };
+    // Always with their PEC: `[code, lo, hi]` alone would be what a one-bit error in the code
+    // byte makes of a PEC-protected one-data-byte write such as `[0x20, 150, pec]`.
+    let len = bytes.len();
+    let pec = match len {
+        3 => Err(DecodeError::PecMissing { code }),
+        4 => check_pec(address, bytes, 3),
+        _ => Err(DecodeError::WrongLength { code, len }),
+    };
+    Some(pec.and_then(|pec| {
+        let lo = bytes.get(1).copied().unwrap_or(0);
+        let hi = bytes.get(2).copied().unwrap_or(0);
+        let data = u16::from_le_bytes([lo, hi]);
+        let out_of_range = DecodeError::OutOfRange { code, data };
+        let command = match axis {
+            Some(axis) => CentiPercent::new(data as i16)
+                .map(|v| Command::Speed16(axis, v))
+                .ok_or(out_of_range)?,
+            None if code == 0x50 => response::TelemetryFields::from_bits(data)
+                .map(Command::SelectTelemetry)
+                .ok_or(out_of_range)?,
+            None => LinkTimeout::from_millis(data)
+                .map(|t| Command::Set(Setting::LinkTimeout(t)))
+                .ok_or(out_of_range)?,
+        };
+        Ok(Frame { command, pec })
+    }))
+}
+
+/// The axis of a speed code: bit 0 is Move/Rotate (0) or Turn/Elevate (1), bit 4 the turret
+/// (0x1x) or the tracks (0x2x). Arithmetic, not a `match` on the code (a lookup table, which on
+/// AVR sits in SRAM).
+const fn axis_of(code: u8) -> Axis {
+    match (code & 1) | ((code >> 3) & 2) {
+        0 => Axis::Move,
+        1 => Axis::Turn,
+        2 => Axis::Rotate,
+        _ => Axis::Elevate,
+    }
+}
+
+/// The codes that take exactly one data byte (plus an optional PEC, with `ext`) in this build.
+const fn takes_one_byte(code: u8) -> bool {
+    // 0x10, 0x11 turret; 0x20, 0x21 tracks; 0x30 laser, 0x31 IR, 0x32 fire; 0x40, 0x41 lights;
+    // 0xFF E-stop; with `ext` also 0x33 arm, 0x60 PEC mandatory, 0x62 arming required.
+    matches!(
+        code,
+        0x10 | 0x11 | 0x20 | 0x21 | 0x30..=0x32 | 0x40 | 0x41 | 0xFF
+    ) || (cfg!(feature = "ext") && matches!(code, 0x33 | 0x60 | 0x62))
+}
+
+/// Decodes one write received at `address` (docs/protocol.md §1–2, §5).
+///
+/// Without the `ext` feature only protocol v1 decodes: the spec's codes, without PEC framing
+/// (a `[cmd, data, pec]` frame is [`DecodeError::WrongLength`]), and the extension codes
+/// ([`Code::is_extension`](super::Code::is_extension)) are [`DecodeError::UnknownCode`].
+///
+/// ```
+/// use hull_controller::wire::{decode, Axis, Command, Percent};
+/// let frame = decode(0x08, &[0x20, 150]).unwrap();
+/// assert_eq!(frame.command, Command::Speed(Axis::Move, Percent::new(50).unwrap()));
+/// assert!(decode(0x08, &[0x20, 201]).is_err());
+/// ```
+pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
+    // On the code byte itself, not a `Code` (its conversion from `u8` is a 32-way match: about
+    // 400 B of flash on AVR).
+    let Some((&code, rest)) = bytes.split_first() else {
+        return Ok(Frame {
+            command: Command::Probe,
+            pec: false,
+        });
+    };
+    let len = bytes.len();
+    let wrong_length = DecodeError::WrongLength { code, len };
+    if code == 0x00 {
+        // The read pointer.
+        return if len == 1 {
+            Ok(Frame {
+                command: Command::ReadPointer,
+                pec: false,
+            })
+        } else {
+            Err(wrong_length)
+        };
+    }
+    if let Some(query) = Query::accepted(code) {
+        // [q], [q, x] (x ignored, or a PEC: indistinguishable), [q, x, pec] (`ext`).
+        let pec = match len {
+            1 | 2 => false,
+            3 if PEC_FRAMING => check_pec(address, bytes, 2)?,
+            _ => return Err(wrong_length),
+        };
+        return Ok(Frame {
+            command: Command::Select(query),
+            pec,
+        });
+    }
+    #[cfg(feature = "ext")]
+    if let Some(result) = decode16(address, code, bytes) {
+        return result;
+    }
+    // Protocol v1 only: the extension codes are as unknown as any other.
+    if !takes_one_byte(code) {
+        return Err(DecodeError::UnknownCode(code));
+    }
+    // Every other known code takes exactly one data byte, plus an optional PEC (`ext`).
+    let pec = match len {
+        2 => false,
+        3 if PEC_FRAMING => check_pec(address, bytes, 2)?,
+        _ => return Err(wrong_length),
+    };
+    let data = rest.first().copied().unwrap_or(0);
+    let out_of_range = DecodeError::OutOfRange {
+        code,
+        data: data as u16,
+    };
+    let switch = |f: fn(bool) -> Command| match data {
+        0 => Ok(f(false)),
+        1 => Ok(f(true)),
+        _ => Err(out_of_range),
+    };
+    let command = match code {
+        0x10 | 0x11 | 0x20 | 0x21 => WireScale::new(data)
+            .map(|w| Command::Speed(axis_of(code), w.to_percent()))
+            .ok_or(out_of_range)?,
+        0x30 => switch(Command::Laser)?,
+        0x31 => switch(Command::Ir)?,
+        0x32 => Command::Fire { pulse_ms: data },
+        0x40 | 0x41 => LightMode::from_raw(data)
+            .map(|m| Command::Light(light_of(code), m))
+            .ok_or(out_of_range)?,
+        0xFF => match data {
+            0 => Command::EmergencyStop,
+            1 => Command::Resume,
+            _ => return Err(out_of_range),
+        },
+        #[cfg(feature = "ext")]
+        0x33 => switch(Command::Arm)?,
+        #[cfg(feature = "ext")]
+        0x60 => switch(|on| Command::Set(Setting::PecRequired(on)))?,
+        #[cfg(feature = "ext")]
+        0x62 => switch(|on| Command::Set(Setting::ArmingRequired(on)))?,
+        // `takes_one_byte` let no other code through.
+        _ => return Err(DecodeError::UnknownCode(code)),
+    };
+    Ok(Frame { command, pec })
+}
+
+/// Checks a protocol-v1 write as [`decode`] does without the `ext` feature, but leaves it as its
+/// code and data byte: the controller of such a build obeys those directly, with no
+/// [`Command`] built and matched again (flash on AVR). `bytes` are the bytes kept of a write of
+/// `len` bytes (all of them when `len` ≤ [`MAX_FRAME`]; at least the first otherwise; a
+/// [`crate::target::RawFrame`]'s length, which saturates at 255).
+///
+/// `Err` exactly when [`decode`] fails on the write (for an over-long one: as
+/// [`crate::target::RawFrame::decode`] does), with the same error and its
+/// [`DecodeError::code`] (a constant where the error is made: no lookup table). `Ok((code, data))` otherwise,
+/// with `data` 0 for a write without a data byte; the empty write (a probe) is `Ok((0, 0))`, as
+/// the read pointer `[0x00]` is. [`v1_command`] is the command [`decode`] makes of it.
+#[cfg(not(feature = "ext"))]
+pub(crate) fn check_v1(bytes: &[u8], len: u8) -> Result<(u8, u8), (ErrorCode, DecodeError)> {
+    let code = bytes.first().copied().unwrap_or(0);
+    let data = bytes.get(1).copied().unwrap_or(0);
+    let wrong_length = Err((
+        ErrorCode::WrongLength,
+        DecodeError::WrongLength {
+            code,
+            len: len as usize,
+        },
+    ));
+    // The largest data byte the code takes (255: any; a query's is ignored or its PEC). Ranges
+    // shared by the codes: one compare for all of them below.
+    let max = match code {
+        // The read pointer (or the probe): no data, no PEC.
+        0x00 => {
+            return if len <= 1 { Ok((0, 0)) } else { wrong_length };
+        }
+        // The queries of protocol v1 ([`Query::accepted`]): [q], [q, x] (x ignored, or a PEC:
+        // indistinguishable), [q, x, pec]; and the fire pulse, any length.
+        0xE0..=0xE3 | 0xEF | 0xF0 | 0x32 => u8::MAX,
+        0xFF => 1,
+        // The pairs 0x10/0x11, 0x20/0x21 (the axes: 200), 0x30/0x31 (1), 0x40/0x41 (2): worked
+        // out from the high nibble (no compare a code, and no lookup table in SRAM).
+        _ if code.wrapping_sub(0x10) & 0xCE == 0 => {
+            let pair = code.wrapping_sub(0x10) >> 4;
+            if pair < 2 {
+                200
+            } else {
+                pair - 1
+            }
+        }
+        _ => return Err((ErrorCode::UnknownCode, DecodeError::UnknownCode(code))),
+    };
+    // Queries (0xE0..=0xFE here) take their code alone, everything else a data byte; no PEC
+    // byte in protocol v1 (PEC framing is an extension).
+    let min_len = if code.wrapping_add(1) > 0xE0 { 1 } else { 2 };
+    if len > 2 || len < min_len {
+        return wrong_length;
+    }
+    if data > max {
+        return Err((
+            ErrorCode::OutOfRange,
+            DecodeError::OutOfRange {
+                code,
+                data: data as u16,
+            },
+        ));
+    }
+    Ok((code, data))
+}
+
+/// The command [`decode`] makes of a write [`check_v1`] accepted as `(code, data)`; `probe`
+/// for the empty write.
+#[cfg(not(feature = "ext"))]
+pub(crate) fn v1_command(code: u8, data: u8, probe: bool) -> Command {
+    let on = data != 0;
+    match code {
+        0x00 if probe => Command::Probe,
+        0x00 => Command::ReadPointer,
+        0x10 | 0x11 | 0x20 | 0x21 => match WireScale::new(data) {
+            Some(w) => Command::Speed(axis_of(code), w.to_percent()),
+            None => Command::Probe,
+        },
+        0x30 => Command::Laser(on),
+        0x31 => Command::Ir(on),
+        0x32 => Command::Fire { pulse_ms: data },
+        0x40 | 0x41 => match LightMode::from_raw(data) {
+            Some(m) => Command::Light(light_of(code), m),
+            None => Command::Probe,
+        },
+        0xFF if on => Command::Resume,
+        0xFF => Command::EmergencyStop,
+        _ => match Query::accepted(code) {
+            Some(q) => Command::Select(q),
+            None => Command::Probe,
+        },
+    }
+}
+
+/// The light of a light code: bit 0 is front (0) or rear (1).
+pub(crate) const fn light_of(code: u8) -> Light {
+    if code & 1 == 0 {
+        Light::Front
+    } else {
+        Light::Rear
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wire::*;
+
+    const A: u8 = 0x08;
+
+    #[track_caller]
+    fn ok(bytes: &[u8], command: Command) {
+        assert_eq!(
+            decode(A, bytes).map(|f| f.command),
+            Ok(command),
+            "{bytes:02x?}"
+        );
+    }
+
+    #[track_caller]
+    fn err(bytes: &[u8], e: DecodeError) {
+        assert_eq!(decode(A, bytes), Err(e), "{bytes:02x?}");
+    }
+
+    fn pct(v: i8) -> Percent {
+        Percent::new(v).unwrap()
+    }
+
+    #[test]
+    fn spec_examples() {
+        ok(&[0x20, 150], Command::Speed(Axis::Move, pct(50)));
+        ok(&[0x21, 100], Command::Speed(Axis::Turn, pct(0)));
+        ok(&[0x40, 1], Command::Light(Light::Front, LightMode::On));
+        ok(&[0x32, 128], Command::Fire { pulse_ms: 128 });
+        ok(&[0xE0], Command::Select(Query::Battery));
+        ok(&[0xFF, 0], Command::EmergencyStop);
+        ok(&[0xFF, 1], Command::Resume);
+    }
+
+    #[test]
+    fn every_code() {
+        ok(&[0x10, 0], Command::Speed(Axis::Rotate, pct(-100)));
+        ok(&[0x11, 200], Command::Speed(Axis::Elevate, pct(100)));
+        ok(&[0x30, 1], Command::Laser(true));
+        ok(&[0x31, 0], Command::Ir(false));
+        ok(&[0x41, 2], Command::Light(Light::Rear, LightMode::Blink));
+        ok(&[0x32, 0], Command::Fire { pulse_ms: 0 });
+        ok(&[0x32, 255], Command::Fire { pulse_ms: 255 });
+        for q in Query::ALL {
+            if cfg!(feature = "ext") || !q.is_extension() {
+                ok(&[q.code()], Command::Select(q));
+                ok(&[q.code(), 0x5A], Command::Select(q));
+            } else {
+                err(&[q.code()], DecodeError::UnknownCode(q.code()));
+            }
+        }
+    }
+
+    #[test]
+    #[cfg(not(feature = "ext"))]
+    fn without_ext_every_extension_code_is_unknown() {
+        let mut n = 0;
+        for c in 0..=u8::MAX {
+            if Code::from(c).is_extension() {
+                n += 1;
+                for bytes in [&[c][..], &[c, 1], &[c, 1, 0], &[c, 0x10, 0x27, 0]] {
+                    err(bytes, DecodeError::UnknownCode(c));
+                }
+                assert_eq!(Query::accepted(c), None);
+            }
+        }
+        assert_eq!(n, 15);
+        // PEC framing is an extension too (docs/protocol.md §5): without `ext` a v1 write with its
+        // PEC is a write of the wrong length, a query's too.
+        let p = pec::of_write(A, &[0x20, 150]);
+        err(
+            &[0x20, 150, p],
+            DecodeError::WrongLength { code: 0x20, len: 3 },
+        );
+        let q = pec::of_write(A, &[0xE0, 0]);
+        err(
+            &[0xE0, 0, q],
+            DecodeError::WrongLength { code: 0xE0, len: 3 },
+        );
+    }
+
+    #[test]
+    fn probe_and_read_pointer() {
+        ok(&[], Command::Probe);
+        ok(&[0x00], Command::ReadPointer);
+        err(&[0x00, 0x00], DecodeError::WrongLength { code: 0, len: 2 });
+    }
+
+    #[test]
+    fn out_of_range_is_rejected_not_clamped() {
+        err(
+            &[0x20, 201],
+            DecodeError::OutOfRange {
+                code: 0x20,
+                data: 201,
+            },
+        );
+        err(
+            &[0x11, 255],
+            DecodeError::OutOfRange {
+                code: 0x11,
+                data: 255,
+            },
+        );
+        err(
+            &[0x30, 2],
+            DecodeError::OutOfRange {
+                code: 0x30,
+                data: 2,
+            },
+        );
+        err(
+            &[0x41, 3],
+            DecodeError::OutOfRange {
+                code: 0x41,
+                data: 3,
+            },
+        );
+        err(
+            &[0xFF, 2],
+            DecodeError::OutOfRange {
+                code: 0xFF,
+                data: 2,
+            },
+        );
+    }
+
+    #[test]
+    fn wrong_lengths() {
+        err(&[0x20], DecodeError::WrongLength { code: 0x20, len: 1 });
+        err(
+            &[0x20, 1, 2, 3],
+            DecodeError::WrongLength { code: 0x20, len: 4 },
+        );
+        err(&[0xFF], DecodeError::WrongLength { code: 0xFF, len: 1 });
+        err(
+            &[0xE0, 1, 2, 3],
+            DecodeError::WrongLength { code: 0xE0, len: 4 },
+        );
+    }
+
+    #[test]
+    fn unknown_codes() {
+        err(&[0x14, 0], DecodeError::UnknownCode(0x14));
+        err(&[0x99], DecodeError::UnknownCode(0x99));
+    }
+
+    #[test]
+    #[cfg(all(feature = "ext", not(fuzzing)))]
+    fn pec_frames() {
+        let p = pec::of_write(A, &[0x20, 150]);
+        assert_eq!(
+            decode(A, &[0x20, 150, p]),
+            Ok(Frame {
+                command: Command::Speed(Axis::Move, pct(50)),
+                pec: true
+            })
+        );
+        err(
+            &[0x20, 150, p ^ 1],
+            DecodeError::PecMismatch {
+                expected: p,
+                received: p ^ 1,
+            },
+        );
+        let q = pec::of_write(A, &[0xE0, 0]);
+        assert_eq!(decode(A, &[0xE0, 0, q]).map(|f| f.pec), Ok(true));
+    }
+
+    #[test]
+    fn encode_round_trips() {
+        let cmds = [
+            Command::ReadPointer,
+            Command::Select(Query::Gps),
+            Command::Speed(Axis::Turn, pct(-37)),
+            Command::Laser(true),
+            Command::Fire { pulse_ms: 9 },
+            Command::Light(Light::Rear, LightMode::Blink),
+            Command::EmergencyStop,
+            Command::Resume,
+            Command::Probe,
+        ];
+        for c in cmds {
+            assert_eq!(decode(A, c.encode().as_bytes()).unwrap().command, c);
+            let with = c.encode().with_pec(A);
+            if cfg!(feature = "ext") && c != Command::Probe && c != Command::ReadPointer {
+                let f = decode(A, with.as_bytes()).unwrap();
+                assert_eq!(f.command, c);
+            }
+        }
+    }
+
+    #[test]
+    #[cfg(all(feature = "ext", not(fuzzing)))]
+    fn sixteen_bit_writes_always_carry_their_pec() {
+        let bytes = [0x22, 0x88, 0x13];
+        err(&bytes, DecodeError::PecMissing { code: 0x22 });
+        let p = pec::of_write(A, &bytes);
+        assert_eq!(
+            decode(A, &[0x22, 0x88, 0x13, p]),
+            Ok(Frame {
+                command: Command::Speed16(Axis::Move, CentiPercent::new(5000).unwrap()),
+                pec: true
+            })
+        );
+        err(
+            &[0x22, 0x88, 0x13, p ^ 0x80],
+            DecodeError::PecMismatch {
+                expected: p,
+                received: p ^ 0x80,
+            },
+        );
+        // A one-bit error turning [0x20, 150, pec] into a 16-bit code is rejected.
+        let q = pec::of_write(A, &[0x20, 150]);
+        assert!(decode(A, &[0x22, 150, q]).is_err());
+        let c = Command::Set(Setting::LinkTimeout(LinkTimeout::from_millis(500).unwrap()));
+        assert!(c.pec_always());
+        assert!(!Command::Laser(true).pec_always());
+        assert_eq!(
+            decode(A, c.encode().with_pec(A).as_bytes())
+                .unwrap()
+                .command,
+            c
+        );
+    }
+
+    #[test]
+    fn unknown_exactly_for_the_codes_code_does_not_know() {
+        // `decode` matches on the raw byte; `Code` is the reference for which bytes are codes.
+        for c in 0..=u8::MAX {
+            let known = match Code::from(c) {
+                Code::Unknown(_) => false,
+                k => cfg!(feature = "ext") || !k.is_extension(),
+            };
+            for bytes in [&[c][..], &[c, 1], &[c, 1, 0], &[c, 0x10, 0x27, 0]] {
+                let unknown = decode(A, bytes) == Err(DecodeError::UnknownCode(c));
+                assert_eq!(unknown, !known, "{bytes:02x?}");
+            }
+        }
+    }
+
+    /// `check_v1` and `v1_command` against `decode` (through `RawFrame::decode`, which
+    /// handles over-long writes): the same command or the same error, on every write of up to
+    /// two bytes, every three-byte write with its PEC right and wrong, and longer ones.
+    #[test]
+    #[cfg(not(feature = "ext"))]
+    fn check_v1_agrees_with_decode() {
+        use crate::target::RawFrame;
+        #[track_caller]
+        fn same(bytes: &[u8]) {
+            let raw = RawFrame::new(bytes);
+            let checked = check_v1(raw.kept(), raw.len() as u8);
+            if let Err((code, e)) = checked {
+                assert_eq!(code, e.code(), "{bytes:02x?}");
+            }
+            let fused = checked
+                .map(|(code, data)| v1_command(code, data, bytes.is_empty()))
+                .map_err(|(_, e)| e);
+            let reference = raw.decode(A).map(|f| f.command);
+            assert_eq!(fused, reference, "{bytes:02x?}");
+        }
+        same(&[]);
+        for code in 0..=u8::MAX {
+            same(&[code]);
+            for data in 0..=u8::MAX {
+                same(&[code, data]);
+                let p = pec::of_write(A, &[code, data]);
+                for last in [p, p ^ 1, p ^ 0x80, 0] {
+                    same(&[code, data, last]);
+                }
+            }
+            for data in [0, 1, 2, 3, 100, 200, 201, 255] {
+                let p = pec::of_write(A, &[code, data, 0]);
+                same(&[code, data, 0, p]);
+                same(&[code, data, 0, p, 0]);
+                same(&[code, data, 0, p, 0, 1]);
+                same(&[code; 255]);
+                same(&[code; 300]);
+            }
+        }
+    }
+}
