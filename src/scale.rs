@@ -15,8 +15,8 @@ use crate::wire::Percent;
 /// Quotient and remainder of `n / d`; `(u32::MAX, 0)` when `d` is 0 or above 2³¹ (no caller
 /// comes near).
 ///
-/// On AVR this is [`div_rem_shift`]: the compiler's `u32` division costs about 1.1 KB of
-/// flash there. Elsewhere it is the native division, with the same results.
+/// On AVR this is a shift-and-subtract division: the compiler's `u32` division costs about
+/// 1.1 KB of flash there. Elsewhere it is the native division, with the same results.
 #[inline]
 pub const fn div_rem(n: u32, d: u32) -> (u32, u32) {
     if d == 0 || d > 1 << 31 {
@@ -31,7 +31,7 @@ pub const fn div_rem(n: u32, d: u32) -> (u32, u32) {
 
 /// [`div_rem`] by shift-and-subtract, small on an 8-bit MCU. Tested against the native
 /// division on the host.
-pub const fn div_rem_shift(n: u32, d: u32) -> (u32, u32) {
+pub(crate) const fn div_rem_shift(n: u32, d: u32) -> (u32, u32) {
     if d == 0 || d > 1 << 31 {
         return (u32::MAX, 0);
     }

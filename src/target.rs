@@ -19,6 +19,71 @@
 //! and what an E-stop needs) it takes and hands over after the queued frames. `FF 00` is never
 //! refused, and [`Target::take_estop`] flags it at once.
 //!
+//! # A board's calls
+//!
+//! - Bus events in, from the interrupt: [`Target::event`] with a [`BusEvent`], or its parts
+//!   [`Target::start`], [`Target::write`] (then [`Target::acks_next`]: false means NACK the
+//!   next data byte, and report it with [`Target::refused`]), [`Target::read_byte`] (or
+//!   [`Target::peek_read`] and [`Target::advance_read`], with [`Target::read_remaining`] for a
+//!   transmit FIFO) and [`Target::stop`].
+//! - The E-stop flag, in the interrupt after a write closed: [`Target::take_estop`].
+//! - Frames out, in the main loop: [`Target::take_frame`] until `None`, each to
+//!   [`Controller::handle`](crate::Controller::handle).
+//! - Notes: [`Target::take_notes`] to [`Controller::notes`](crate::Controller::notes).
+//! - The bus watch: [`Target::open_transaction`] to
+//!   [`Controller::watch_bus`](crate::Controller::watch_bus); on a timeout, [`Target::abandon`].
+//! - Snapshot install, while [`Target::is_idle`]: [`Target::install`] of
+//!   [`Controller::render`](crate::Controller::render)'s snapshot; or in short critical
+//!   sections, [`Target::stage`] (or any writes into [`Target::staging`]), optionally
+//!   [`Target::seal`], then [`Target::flip`].
+//!
+//! ```
+//! use hull_controller::hw::ResetCause;
+//! use hull_controller::target::{BusEvent, Direction, Target};
+//! use hull_controller::{Config, Controller, Instant};
+//! # use hull_controller::hw::*; use hull_controller::scale::*;
+//! # struct Board; impl Motors for Board { fn drive(&mut self, _: Motor, _: Duty) {} }
+//! # impl Outputs for Board { fn set(&mut self, _: Output, _: bool) {} }
+//! # impl BatteryAdc for Board { fn sample(&mut self) -> Option<AdcRaw> { AdcRaw::new(443) } }
+//! # impl PositionSource for Board {} impl GpsSource for Board {}
+//! # impl Watchdog for Board { fn feed(&mut self) {} }
+//! let mut ctl = Controller::new(Config::DEFAULT, ResetCause::PowerOn).unwrap();
+//! let mut target = Target::new(Config::DEFAULT.address, ctl.render());
+//! let mut board = Board;
+//!
+//! // The interrupt: one call per bus event (here a write of `FF 00`, then a status read).
+//! let mut estop = false;
+//! for e in [BusEvent::Start(Direction::Write), BusEvent::Write(0xFF), BusEvent::Write(0x00)] {
+//!     target.event(e);
+//! }
+//! target.event(BusEvent::Stop);
+//! estop |= target.take_estop(); // a board cuts the motors here
+//!
+//! // The main loop, each step in a short critical section.
+//! let now = Instant::from_millis(0);
+//! ctl.notes(target.take_notes());
+//! while let Some(frame) = target.take_frame() {
+//!     ctl.handle(now, &frame, &mut board);
+//! }
+//! ctl.tick(now, &mut board);
+//! if ctl.watch_bus(now, target.open_transaction()) {
+//!     target.abandon(); // and re-initialise the peripheral
+//! }
+//! if target.is_idle() {
+//!     target.install(&ctl.render());
+//! }
+//!
+//! target.event(BusEvent::Start(Direction::Read));
+//! let status = target.event(BusEvent::Read).unwrap();
+//! target.event(BusEvent::Stop);
+//! assert!(estop && ctl.estopped());
+//! assert_eq!(status & 0x80, 0x80, "the status byte's E-stop bit");
+//! ```
+//!
+//! docs/porting.md has this recipe for each kind of board. [`lowlevel`] holds the shortcuts an
+//! interrupt front end written to a cycle budget uses (the ATmega328P's); no other board
+//! needs them.
+//!
 //! # Guarantees
 //!
 //! No method panics on any sequence of events; every index is bounds-checked by `get`.
@@ -31,6 +96,7 @@ use crate::wire::{self, Code, Pec, Query, Status, MAX_FRAME};
 use crate::wire::PEC_FRAMING as PEC;
 
 mod frame;
+pub mod lowlevel;
 mod queue;
 mod read;
 mod snapshot;

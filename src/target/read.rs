@@ -1,6 +1,7 @@
 //! The read side: where each query's response sits in the served snapshot, serving its bytes
 //! and PEC, and a read's side effects (a status read seen, the 0xEF sequence number).
 
+use super::lowlevel::FrontEnd;
 use super::*;
 
 impl Target {
@@ -96,61 +97,6 @@ impl Target {
         self.read_end = off + len;
     }
 
-    /// START + W (own address, write) while the open transaction is a read that has served no
-    /// byte, such as a board's speculative read: what `start(Direction::Write)` does then, in
-    /// a few stores and no call (for an interrupt body that saves only the registers it uses).
-    /// Returns false and changes nothing in any other state; call [`Target::start`] then.
-    #[inline(always)]
-    pub fn start_write_unserved(&mut self) -> bool {
-        if self.phase != Phase::Reading || self.read_at != self.read_start {
-            return false;
-        }
-        self.begin_write();
-        true
-    }
-
-    /// [`Target::stop`] then [`Target::start`]`(`[`Direction::Read`]`)` at the end of a read,
-    /// for a board that opens the next read in advance (its speculative read) when the master
-    /// NACKs the last byte: the same effect, with less work, since a read selects nothing: the
-    /// new read is the same query's, from its first byte, its PEC from the read address byte
-    /// alone. Returns the new read's first byte ([`Target::peek_read`]). Outside a read it
-    /// does nothing and returns `None`: stop and start the read as usual then.
-    #[inline]
-    pub fn reopen_read(&mut self) -> Option<u8> {
-        if self.phase != Phase::Reading {
-            return None;
-        }
-        // Inlined with `ext`, where it spares the NACK 5 cycles; without, the call costs the
-        // same as the registers the inlined copy needs saved, and the copy 150 B of flash.
-        if PEC {
-            self.close_read_inline();
-        } else {
-            self.close_read();
-        }
-        self.transaction = self.transaction.wrapping_add(1);
-        // `read_query` is still `selected` (no write came since the read opened), and its
-        // response is where it was.
-        self.read_at = self.read_start;
-        if PEC {
-            self.read_pec = self.address_pecs[1];
-        }
-        Some(self.peek_first())
-    }
-
-    /// [`Target::peek_read`] of a read that has served no byte yet, such as a board's
-    /// speculative read: the first byte of its response (or its PEC, for an empty one), with
-    /// fewer checks, for a critical section (after [`Target::flip`]). On a read that has
-    /// served bytes it still returns the first one, not the next.
-    #[inline(always)]
-    pub fn peek_first(&self) -> u8 {
-        // Only an extension response can be empty: without `ext` every response has a first
-        // byte, and the check is left out.
-        if cfg!(feature = "ext") && self.read_start == self.read_end {
-            return self.read_pec.value();
-        }
-        self.served(self.read_start)
-    }
-
     /// The next byte of the read, without advancing: an indexed load, cheap enough to answer
     /// before releasing the clock. Follow it with [`Target::advance_read`].
     #[inline(always)]
@@ -183,48 +129,6 @@ impl Target {
         let _ = self.advance_read_sent(self.served(self.read_at));
     }
 
-    /// [`Target::advance_read`] then [`Target::peek_read`], for a board that passes `sent`, the
-    /// byte it is sending (the last [`Target::peek_read`] value), so the PEC needs no second
-    /// lookup. Everything is inlined: an AVR interrupt body that calls no function saves only
-    /// the registers it uses.
-    ///
-    /// For the bytes of an open read only (a board calls it when the bus says a byte of a read
-    /// was sent). Unlike [`Target::advance_read`] it does not check that a read is open, which
-    /// keeps a register and a test out of that interrupt: outside a read it moves the last
-    /// read's position and PEC, which the next read sets afresh, and changes nothing else.
-    #[inline(always)]
-    pub fn advance_read_sent(&mut self, sent: u8) -> u8 {
-        // `sent` counted (the PEC takes it if it is a response byte; the position moves up to
-        // one past the PEC byte, then stays there: 0x00 padding, and `read_end` < 255, so no
-        // overflow), then the byte at the new position (as `byte_at`), with the response's
-        // bytes (every byte but the last two of a read) on one path that tests the position
-        // twice, not four times.
-        let (i, end) = (self.read_at, self.read_end);
-        if i < end {
-            let mut pec = self.read_pec;
-            if PEC {
-                pec = pec.update(sent);
-                self.read_pec = pec;
-            }
-            let next = i + 1;
-            self.read_at = next;
-            if next < end {
-                self.served(next)
-            } else if PEC {
-                pec.value()
-            } else {
-                0
-            }
-        } else {
-            // The PEC byte (or, without `ext`, the first padding byte) was sent: past it,
-            // padding, where the position stays.
-            if i == end {
-                self.read_at = i + 1;
-            }
-            0
-        }
-    }
-
     /// Bytes of the current read still to come before the 0x00 padding: the rest of the
     /// response and (with `ext`) its PEC byte; 0 outside a read. A board with a transmit FIFO
     /// fills this many.
@@ -247,7 +151,7 @@ impl Target {
     }
 
     /// The read's side effects (a status read seen, the sequence advanced). One copy, called,
-    /// for STOP and START; with `ext`, [`Target::reopen_read`] inlines
+    /// for STOP and START; with `ext`, [`FrontEnd::reopen_read`] inlines
     /// [`Target::close_read_inline`].
     #[inline(never)]
     pub(super) fn close_read(&mut self) {

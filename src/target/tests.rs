@@ -1,5 +1,6 @@
 //! The target's unit tests: event sequences against what reads serve and frames hand over.
 
+use super::lowlevel::FrontEnd;
 use super::*;
 use crate::wire::Command;
 extern crate std;

@@ -24,6 +24,7 @@ use hull_atmega328p::shared::IsrCell;
 use hull_atmega328p::twi::{self, Event};
 use hull_controller::config::{ConstConfig, Fixed};
 use hull_controller::hw::ResetCause;
+use hull_controller::target::lowlevel::FrontEnd;
 use hull_controller::target::{Direction, RawFrame, ReadNotes, Responses, Target, SNAPSHOT};
 use hull_controller::{Config, Controller, Instant};
 
