@@ -29,7 +29,7 @@ use crate::wire::response::{self, AllSensors, Capabilities, FixType, Gps, Positi
 #[cfg(feature = "ext")]
 use crate::wire::response::{CountersReport, GpsPrecise, Options, Telemetry, TelemetryFields};
 #[cfg(not(feature = "ext"))]
-use crate::wire::{self, Axis, WireScale};
+use crate::wire::{self, Axis, Raw, WireScale};
 use crate::wire::{Command, DecodeError, ErrorCode, Light, LightMode, Status};
 #[cfg(feature = "ext")]
 use crate::wire::{Query, Setting};

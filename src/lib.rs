@@ -4,9 +4,10 @@
 //! 0x08, a Raspberry Pi as the master), as a portable `no_std` library with no allocation,
 //! no `unsafe` and no panic on any input.
 //!
-//! - [`wire`]: command codes, [`wire::decode`] of one write into a typed [`wire::Command`] or
-//!   a typed [`wire::DecodeError`], the response layouts of [`wire::response`], the
-//!   [`wire::Status`] byte and the SMBus [`wire::Pec`]. No state.
+//! - [`wire`]: the command table ([`wire::Code::TABLE`]: every code, once), [`wire::decode`]
+//!   of one write into a typed [`wire::Command`] or a typed [`wire::DecodeError`], the
+//!   response layouts of [`wire::response`], the [`wire::Status`] byte and the SMBus
+//!   [`wire::Pec`]. No state.
 //! - [`scale`]: the maps between the wire's 0–200 scale, percent, the arcade mix, deadband,
 //!   battery compensation, PWM [`scale::Duty`] and ADC → centivolts ([`scale::AdcScale`]),
 //!   all in integer arithmetic sized for an 8-bit MCU.

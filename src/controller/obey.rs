@@ -47,7 +47,7 @@ impl<C: ConfigSource> Controller<C> {
     #[inline(always)]
     fn obey_v1(&mut self, now: Instant, code: u8, data: u8) -> bool {
         // `FF 00`, `FF 01`: no actuator, they act in E-stop too.
-        if code == 0xFF {
+        if code == Raw::EmergencyStop {
             if data == 0 {
                 self.emergency_stop(now);
             } else if self.battery.fault() {
@@ -57,10 +57,10 @@ impl<C: ConfigSource> Controller<C> {
             }
             return true;
         }
-        // Of the codes `check_v1` accepts, those in 0x10..=0x41 drive an actuator (ignored in
-        // E-stop); the others, a probe, the read pointer and the queries (the target selected
-        // the response), do nothing.
-        if !(0x10..=0x41).contains(&code) {
+        // Of the codes `check_v1` accepts, those from 0x10 to 0x41 drive an actuator (ignored
+        // in E-stop); the others, a probe, the read pointer and the queries (the target
+        // selected the response), do nothing.
+        if !(Raw::TurretRotate..=Raw::RearLights).contains(&code) {
             return true;
         }
         if self.estop {
@@ -68,14 +68,14 @@ impl<C: ConfigSource> Controller<C> {
         }
         match code {
             // `check_v1` let only 0 and 1 through: bit 0 is the switch (no compare: flash).
-            0x30 => self.laser = data & 1 != 0,
-            0x31 => self.ir = data & 1 != 0,
-            0x32 if data == 0 => {}
-            0x32 => {
+            Raw::Laser => self.laser = data & 1 != 0,
+            Raw::Ir => self.ir = data & 1 != 0,
+            Raw::CannonFire if data == 0 => {}
+            Raw::CannonFire => {
                 self.cannon.poll(now, self.cooldown());
                 return self.cannon.fire(now, data).is_ok();
             }
-            0x40 | 0x41 => {
+            Raw::FrontLights | Raw::RearLights => {
                 if let Some(mode) = LightMode::from_raw(data) {
                     self.set_light(now, wire::light_of(code), mode);
                 }
@@ -86,9 +86,9 @@ impl<C: ConfigSource> Controller<C> {
                     // A match, not `wire::axis_of`: with the code known to be one of these
                     // four, 16 B less on AVR.
                     let axis = match code {
-                        0x20 => Axis::Move,
-                        0x21 => Axis::Turn,
-                        0x10 => Axis::Rotate,
+                        Raw::TracksMove => Axis::Move,
+                        Raw::TracksTurn => Axis::Turn,
+                        Raw::TurretRotate => Axis::Rotate,
                         _ => Axis::Elevate,
                     };
                     self.motion.set(axis, w.to_percent());

@@ -1,179 +1,388 @@
-//! The command codes: [`Code`], byte 0 of every write, and [`Query`], the codes whose write
-//! selects what the next read returns.
+//! The command table: every code of the protocol, once, and what derives from it: [`Code`]
+//! (byte 0 of every write), [`Query`] (the codes whose write selects what the next read
+//! returns), the table itself as data ([`Code::TABLE`], one [`CodeInfo`] per code), and the
+//! per-build code sets the decoder and the controller check against.
+//!
+//! Adding a command is one row in `command_table!` below; the build then checks the
+//! hand-tuned paths against it ([`Query::from_code`], [`Query::accepted`]), and the tests check
+//! the decoder, the fused protocol-v1 check, the encoder and docs/protocol.md's and the README's
+//! tables against it.
 
 use super::response;
+use super::PEC_FRAMING;
 
-byte_enum! {
-    /// Byte 0 of every write (spec §3, docs/protocol.md §1).
-    pub enum Code {
-        /// 0x00: the read-pointer no-op Linux sends before a block read (docs/protocol.md §1).
-        ReadPointer = 0x00,
-        /// 0x10 Turret Rotate.
-        TurretRotate = 0x10,
-        /// 0x11 Turret Elevate.
-        TurretElevate = 0x11,
-        /// 0x12 Turret Rotate, 16-bit (**ext**, docs/protocol.md §6).
-        TurretRotate16 = 0x12,
-        /// 0x13 Turret Elevate, 16-bit (**ext**).
-        TurretElevate16 = 0x13,
-        /// 0x20 Tracks Move.
-        TracksMove = 0x20,
-        /// 0x21 Tracks Turn.
-        TracksTurn = 0x21,
-        /// 0x22 Tracks Move, 16-bit (**ext**).
-        TracksMove16 = 0x22,
-        /// 0x23 Tracks Turn, 16-bit (**ext**).
-        TracksTurn16 = 0x23,
-        /// 0x30 Laser Toggle.
-        Laser = 0x30,
-        /// 0x31 IR Toggle.
-        Ir = 0x31,
-        /// 0x32 Cannon Fire.
-        CannonFire = 0x32,
-        /// 0x33 Weapon Arm / Disarm (**ext**, docs/protocol.md §7).
-        Arm = 0x33,
-        /// 0x40 Front Lights.
-        FrontLights = 0x40,
-        /// 0x41 Rear Lights.
-        RearLights = 0x41,
-        /// 0x50 Select the fields of 0xE5 (**ext**, "Dynamic Telemetry").
-        TelemetrySelect = 0x50,
-        /// 0x60 Option: PEC mandatory (**ext**).
-        OptionPecRequired = 0x60,
-        /// 0x61 Option: link-loss timeout (**ext**, docs/protocol.md §7).
-        OptionLinkTimeout = 0x61,
-        /// 0x62 Option: weapon arming required (**ext**, docs/protocol.md §7).
-        OptionArmingRequired = 0x62,
-        /// 0xE0 Get Battery.
-        GetBattery = 0xE0,
-        /// 0xE1 Get Position.
-        GetPosition = 0xE1,
-        /// 0xE2 Get Cannon Status.
-        GetCannonStatus = 0xE2,
-        /// 0xE3 Get GPS.
-        GetGps = 0xE3,
-        /// 0xE4 Get GPS, precise (**ext**).
-        GetGpsPrecise = 0xE4,
-        /// 0xE5 Get Telemetry Set (**ext**).
-        GetTelemetry = 0xE5,
-        /// 0xEF Get All Sensors.
-        GetAllSensors = 0xEF,
-        /// 0xF0 Get Status.
-        GetStatus = 0xF0,
-        /// 0xF1 Get Diagnostics, ASCII (**ext**).
-        GetDiagnostics = 0xF1,
-        /// 0xF2 Get Version and capabilities (**ext**).
-        GetVersion = 0xF2,
-        /// 0xF3 Get Counters (**ext**).
-        GetCounters = 0xF3,
-        /// 0xF4 Get Options (**ext**).
-        GetOptions = 0xF4,
-        /// 0xFF Emergency Stop.
-        EmergencyStop = 0xFF,
-    }
-    /// A code this protocol does not define; the byte is kept.
-    Unknown
-}
-
-impl Code {
-    /// True for the codes docs/protocol.md §6–7 adds to the spec's (**ext**). Without the `ext`
-    /// feature [`decode`](super::decode) rejects them as unknown codes.
-    pub const fn is_extension(self) -> bool {
-        // The 16-bit codes, and the extensions with one data byte or none.
-        self.pec_always()
-            || matches!(
-                self,
-                Code::Arm
-                    | Code::OptionPecRequired
-                    | Code::OptionArmingRequired
-                    | Code::GetGpsPrecise
-                    | Code::GetTelemetry
-                    | Code::GetDiagnostics
-                    | Code::GetVersion
-                    | Code::GetCounters
-                    | Code::GetOptions
-            )
-    }
-
-    /// True for the codes whose writes always carry a PEC (**ext**): those with 16-bit data
-    /// (0x12, 0x13, 0x22, 0x23, 0x50, 0x61). A write `[code, lo, hi]` is three bytes, as is a
-    /// one-data-byte write with its PEC, and a one-bit error in the code byte must not turn the
-    /// one into the other.
-    pub const fn pec_always(self) -> bool {
-        matches!(
-            self,
-            Code::TurretRotate16
-                | Code::TurretElevate16
-                | Code::TracksMove16
-                | Code::TracksTurn16
-                | Code::TelemetrySelect
-                | Code::OptionLinkTimeout
-        )
-    }
-}
-
-/// A query: a code whose write selects what the next read returns (spec §4, docs/protocol.md §6).
-///
-/// Each variant's discriminant is its code, so [`Query::code`] is a cast and
-/// [`Query::from_code`] a range check: no lookup table (on AVR one would take SRAM).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+/// What a code's write is (docs/protocol.md §1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
-#[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
-#[repr(u8)]
-pub enum Query {
-    /// 0xE0, 5 bytes.
-    Battery = 0xE0,
-    /// 0xE1, 4 bytes.
-    Position = 0xE1,
-    /// 0xE2, 1 byte.
-    CannonStatus = 0xE2,
-    /// 0xE3, 8 bytes.
-    Gps = 0xE3,
-    /// 0xEF, 16 bytes.
-    AllSensors = 0xEF,
-    /// 0xF0, 1 byte; selected after reset (docs/protocol.md §1).
-    #[default]
-    Status = 0xF0,
-    /// 0xE4 (**ext**), 15 bytes: see [`response::GpsPrecise`].
-    GpsPrecise = 0xE4,
-    /// 0xE5 (**ext**), 3 bytes + the selected fields: see [`response::Telemetry`].
-    Telemetry = 0xE5,
-    /// 0xF1 (**ext**), 32 bytes: the code, then an ASCII summary padded with NUL.
-    Diagnostics = 0xF1,
-    /// 0xF2 (**ext**), 9 bytes: see [`response::Version`].
-    Version = 0xF2,
-    /// 0xF3 (**ext**), 27 bytes: see [`response::CountersReport`].
-    Counters = 0xF3,
-    /// 0xF4 (**ext**), 7 bytes: see [`response::Options`].
-    Options = 0xF4,
+pub enum CodeKind {
+    /// The read pointer `[0x00]`: no data, no effect.
+    Pointer,
+    /// An actuator or system command, or an option: data follows the code.
+    Command,
+    /// A query: selects the response of the next read; a second byte is ignored.
+    Query,
+}
+
+/// The data a code's write carries after the code (docs/protocol.md §1–2, §6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum CodeData {
+    /// None (a query's optional second byte is ignored).
+    None,
+    /// One byte, 0…=`max`; above is rejected (error 3), never clamped.
+    Byte {
+        /// The largest value accepted.
+        max: u8,
+    },
+    /// A little-endian 16-bit value, checked by its type ([`super::CentiPercent`],
+    /// [`response::TelemetryFields`], [`super::LinkTimeout`]).
+    Word,
+}
+
+/// Whether a code's write carries an SMBus PEC byte after its data (docs/protocol.md §5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum PecRule {
+    /// Never (the read pointer).
+    Never,
+    /// Optional (**ext**: PEC framing is an extension; protocol v1 writes carry none).
+    Optional,
+    /// Always (**ext**): the 16-bit writes, which a one-bit error in the code byte must not make
+    /// of a one-data-byte write with its PEC ([`Code::pec_always`]).
+    Always,
+}
+
+/// One row of the command table ([`Code::TABLE`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct CodeInfo {
+    /// The code, byte 0 of the write.
+    pub code: u8,
+    /// Its name, as docs/protocol.md gives it.
+    pub name: &'static str,
+    /// Query or command.
+    pub kind: CodeKind,
+    /// The data after the code.
+    pub data: CodeData,
+    /// The PEC rule.
+    pub pec: PecRule,
+    /// A query's response length in bytes, PEC excluded (the most, for 0xE5); `None` for the
+    /// others.
+    pub response_len: Option<usize>,
+    /// An extension (**ext**, docs/protocol.md §6–7): without the `ext` feature the controller
+    /// treats the code as unknown.
+    pub extension: bool,
+}
+
+impl CodeInfo {
+    /// The lengths of its write without the PEC byte: (shortest, longest). A query takes its
+    /// code alone or with one ignored byte.
+    pub const fn lengths(&self) -> (usize, usize) {
+        match (self.kind, self.data) {
+            (CodeKind::Query, _) => (1, 2),
+            (_, CodeData::None) => (1, 1),
+            (_, CodeData::Byte { .. }) => (2, 2),
+            (_, CodeData::Word) => (3, 3),
+        }
+    }
+
+    /// True when a controller of this build decodes the code: every code with the `ext`
+    /// feature, the protocol v1 ones without.
+    pub const fn in_this_build(&self) -> bool {
+        PEC_FRAMING || !self.extension
+    }
+}
+
+/// The command table and everything derived from it: the rows are `code Variant "Name": kind,
+/// data, PEC rule, v1 | ext`, and for a query `=> QueryVariant(response length)`.
+macro_rules! command_table {
+    (@data none) => { CodeData::None };
+    (@data byte $max:literal) => { CodeData::Byte { max: $max } };
+    (@data word) => { CodeData::Word };
+    (@ext v1) => { false };
+    (@ext ext) => { true };
+    (@len) => { None };
+    (@len $len:expr) => { Some($len) };
+    (
+        $(
+            $(#[$m:meta])*
+            $code:literal $variant:ident $name:literal:
+                $kind:ident, $dk:ident $($dmax:literal)?, $pec:ident, $since:ident
+                $(=> $(#[$qm:meta])* $query:ident($len:expr))?;
+        )+
+    ) => {
+        byte_enum! {
+            /// Byte 0 of every write (spec §3, docs/protocol.md §1): one variant per row of the
+            /// command table ([`Code::TABLE`]).
+            pub enum Code {
+                $($(#[$m])* $variant = $code,)+
+            }
+            /// A code this protocol does not define; the byte is kept.
+            Unknown
+        }
+
+        impl Code {
+            /// The command table: one row per code, in code order.
+            pub const TABLE: &'static [CodeInfo] = &[$(CodeInfo {
+                code: $code,
+                name: $name,
+                kind: CodeKind::$kind,
+                data: command_table!(@data $dk $($dmax)?),
+                pec: PecRule::$pec,
+                response_len: command_table!(@len $($len)?),
+                extension: command_table!(@ext $since),
+            },)+];
+
+            /// Its row of [`Code::TABLE`]; `None` for an unknown code.
+            pub const fn info(self) -> Option<&'static CodeInfo> {
+                let code = match self {
+                    $(Code::$variant => $code,)+
+                    Code::Unknown(_) => return None,
+                };
+                let mut i = 0;
+                while i < Code::TABLE.len() {
+                    if Code::TABLE[i].code == code {
+                        return Some(&Code::TABLE[i]);
+                    }
+                    i += 1;
+                }
+                None
+            }
+
+            /// Its name, as docs/protocol.md gives it; `None` for an unknown code.
+            pub const fn name(self) -> Option<&'static str> {
+                match self {
+                    $(Code::$variant => Some($name),)+
+                    Code::Unknown(_) => None,
+                }
+            }
+
+            /// True for the codes docs/protocol.md §6–7 adds to the spec's (**ext**). Without the
+            /// `ext` feature [`decode`](super::decode) rejects them as unknown codes.
+            pub const fn is_extension(self) -> bool {
+                match self {
+                    $(Code::$variant => command_table!(@ext $since),)+
+                    Code::Unknown(_) => false,
+                }
+            }
+
+            /// True for the codes whose writes always carry a PEC (**ext**): those with 16-bit
+            /// data (0x12, 0x13, 0x22, 0x23, 0x50, 0x61). A write `[code, lo, hi]` is three
+            /// bytes, as is a one-data-byte write with its PEC, and a one-bit error in the code
+            /// byte must not turn the one into the other.
+            pub const fn pec_always(self) -> bool {
+                match self {
+                    $(Code::$variant => matches!(PecRule::$pec, PecRule::Always),)+
+                    Code::Unknown(_) => false,
+                }
+            }
+        }
+
+        /// A query: a code whose write selects what the next read returns (spec §4,
+        /// docs/protocol.md §6); one variant per query row of the command table.
+        ///
+        /// Each variant's discriminant is its code, so [`Query::code`] is a cast and
+        /// [`Query::from_code`] a range check: no lookup table (on AVR one would take SRAM).
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+        #[cfg_attr(feature = "arbitrary", derive(arbitrary::Arbitrary))]
+        #[repr(u8)]
+        pub enum Query {
+            $($($(#[$qm])* $query = $code,)?)+
+        }
+
+        impl Query {
+            /// Every query, in code order.
+            const IN_CODE_ORDER: &'static [Query] = &[$($(Query::$query,)?)+];
+
+            /// True for the extension queries of docs/protocol.md §6.
+            ///
+            /// Their responses start with the query's code and come from one buffer the main
+            /// loop fills once it has seen the query's write: a master writes the query, then
+            /// reads (the driver does); a combined write-then-read sent before the controller
+            /// saw the query may return another extension response, which its first byte tells
+            /// apart, and is retried.
+            pub const fn is_extension(self) -> bool {
+                match self {
+                    $($(Query::$query => command_table!(@ext $since),)?)+
+                }
+            }
+
+            /// Length of its response in bytes, PEC excluded (spec §4). For 0xE5 the length
+            /// depends on the selected fields ([`response::TelemetryFields::response_len`]);
+            /// this is its maximum.
+            pub const fn response_len(self) -> usize {
+                match self {
+                    $($(Query::$query => $len,)?)+
+                }
+            }
+        }
+
+        /// The codes that take exactly one data byte (plus an optional PEC, with `ext`) in this
+        /// build.
+        pub(crate) const fn takes_one_byte(code: u8) -> bool {
+            match code {
+                $($code if const {
+                    matches!(command_table!(@data $dk $($dmax)?), CodeData::Byte { .. })
+                        && (PEC_FRAMING || !command_table!(@ext $since))
+                } => true,)+
+                _ => false,
+            }
+        }
+
+        /// Each code as a `u8` constant named after its [`Code`] variant, for `match`es on the
+        /// code byte (the decoder's and the controller's), which the compiler turns into compares
+        /// (a match on [`Code`] would convert the byte first: a 32-way match).
+        #[allow(non_upper_case_globals)]
+        pub(crate) struct Raw;
+
+        #[allow(non_upper_case_globals, dead_code)]
+        impl Raw {
+            $(pub(crate) const $variant: u8 = $code;)+
+        }
+    };
+}
+
+command_table! {
+    /// 0x00: the read-pointer no-op Linux sends before a block read (docs/protocol.md §1).
+    0x00 ReadPointer "Read Pointer": Pointer, none, Never, v1;
+    /// 0x10 Turret Rotate.
+    0x10 TurretRotate "Turret Rotate": Command, byte 200, Optional, v1;
+    /// 0x11 Turret Elevate.
+    0x11 TurretElevate "Turret Elevate": Command, byte 200, Optional, v1;
+    /// 0x12 Turret Rotate, 16-bit (**ext**, docs/protocol.md §6).
+    0x12 TurretRotate16 "Turret Rotate, 16-bit": Command, word, Always, ext;
+    /// 0x13 Turret Elevate, 16-bit (**ext**).
+    0x13 TurretElevate16 "Turret Elevate, 16-bit": Command, word, Always, ext;
+    /// 0x20 Tracks Move.
+    0x20 TracksMove "Tracks Move": Command, byte 200, Optional, v1;
+    /// 0x21 Tracks Turn.
+    0x21 TracksTurn "Tracks Turn": Command, byte 200, Optional, v1;
+    /// 0x22 Tracks Move, 16-bit (**ext**).
+    0x22 TracksMove16 "Tracks Move, 16-bit": Command, word, Always, ext;
+    /// 0x23 Tracks Turn, 16-bit (**ext**).
+    0x23 TracksTurn16 "Tracks Turn, 16-bit": Command, word, Always, ext;
+    /// 0x30 Laser Toggle.
+    0x30 Laser "Laser": Command, byte 1, Optional, v1;
+    /// 0x31 IR Toggle.
+    0x31 Ir "IR": Command, byte 1, Optional, v1;
+    /// 0x32 Cannon Fire.
+    0x32 CannonFire "Cannon Fire": Command, byte 255, Optional, v1;
+    /// 0x33 Weapon Arm / Disarm (**ext**, docs/protocol.md §7).
+    0x33 Arm "Weapon Arm": Command, byte 1, Optional, ext;
+    /// 0x40 Front Lights.
+    0x40 FrontLights "Front Lights": Command, byte 2, Optional, v1;
+    /// 0x41 Rear Lights.
+    0x41 RearLights "Rear Lights": Command, byte 2, Optional, v1;
+    /// 0x50 Select the fields of 0xE5 (**ext**, "Dynamic Telemetry").
+    0x50 TelemetrySelect "Telemetry Select": Command, word, Always, ext;
+    /// 0x60 Option: PEC mandatory (**ext**).
+    0x60 OptionPecRequired "Option: PEC mandatory": Command, byte 1, Optional, ext;
+    /// 0x61 Option: link-loss timeout (**ext**, docs/protocol.md §7).
+    0x61 OptionLinkTimeout "Option: link-loss timeout": Command, word, Always, ext;
+    /// 0x62 Option: weapon arming required (**ext**, docs/protocol.md §7).
+    0x62 OptionArmingRequired "Option: arming required": Command, byte 1, Optional, ext;
+    /// 0xE0 Get Battery.
+    0xE0 GetBattery "Get Battery": Query, none, Optional, v1
+        => /// 0xE0, 5 bytes: see [`response::Battery`].
+        Battery(response::Battery::LEN);
+    /// 0xE1 Get Position.
+    0xE1 GetPosition "Get Position": Query, none, Optional, v1
+        => /// 0xE1, 4 bytes: see [`response::Position`].
+        Position(response::Position::LEN);
+    /// 0xE2 Get Cannon Status.
+    0xE2 GetCannonStatus "Get Cannon Status": Query, none, Optional, v1
+        => /// 0xE2, 1 byte: 1 ready, 0 not.
+        CannonStatus(1);
+    /// 0xE3 Get GPS.
+    0xE3 GetGps "Get GPS": Query, none, Optional, v1
+        => /// 0xE3, 8 bytes: see [`response::Gps`].
+        Gps(response::Gps::LEN);
+    /// 0xE4 Get GPS, precise (**ext**).
+    0xE4 GetGpsPrecise "Get GPS, precise": Query, none, Optional, ext
+        => /// 0xE4 (**ext**), 15 bytes: see [`response::GpsPrecise`].
+        GpsPrecise(response::GpsPrecise::LEN);
+    /// 0xE5 Get Telemetry Set (**ext**).
+    0xE5 GetTelemetry "Get Telemetry Set": Query, none, Optional, ext
+        => /// 0xE5 (**ext**), 3 bytes + the selected fields: see [`response::Telemetry`].
+        Telemetry(response::TelemetryFields::all().response_len());
+    /// 0xEF Get All Sensors.
+    0xEF GetAllSensors "Get All Sensors": Query, none, Optional, v1
+        => /// 0xEF, 16 bytes: see [`response::AllSensors`].
+        AllSensors(response::AllSensors::LEN);
+    /// 0xF0 Get Status.
+    0xF0 GetStatus "Get Status": Query, none, Optional, v1
+        => /// 0xF0, 1 byte; selected after reset (docs/protocol.md §1).
+        Status(1);
+    /// 0xF1 Get Diagnostics, ASCII (**ext**).
+    0xF1 GetDiagnostics "Get Diagnostics": Query, none, Optional, ext
+        => /// 0xF1 (**ext**), 32 bytes: the code, then an ASCII summary padded with NUL.
+        Diagnostics(response::DIAGNOSTICS_LEN);
+    /// 0xF2 Get Version and capabilities (**ext**).
+    0xF2 GetVersion "Get Version": Query, none, Optional, ext
+        => /// 0xF2 (**ext**), 9 bytes: see [`response::Version`].
+        Version(response::Version::LEN);
+    /// 0xF3 Get Counters (**ext**).
+    0xF3 GetCounters "Get Counters": Query, none, Optional, ext
+        => /// 0xF3 (**ext**), 27 bytes: see [`response::CountersReport`].
+        Counters(response::CountersReport::LEN);
+    /// 0xF4 Get Options (**ext**).
+    0xF4 GetOptions "Get Options": Query, none, Optional, ext
+        => /// 0xF4 (**ext**), 7 bytes: see [`response::Options`].
+        Options(response::Options::LEN);
+    /// 0xFF Emergency Stop.
+    0xFF EmergencyStop "Emergency Stop": Command, byte 1, Optional, v1;
+}
+
+impl Default for Query {
+    /// Get Status, selected after reset (docs/protocol.md §1).
+    fn default() -> Self {
+        Query::Status
+    }
+}
+
+/// How many rows of the table are queries, and of those, protocol v1's.
+const fn count_queries(v1_only: bool) -> usize {
+    let mut n = 0;
+    let mut i = 0;
+    while i < Query::IN_CODE_ORDER.len() {
+        if !v1_only || !Query::IN_CODE_ORDER[i].is_extension() {
+            n += 1;
+        }
+        i += 1;
+    }
+    n
+}
+
+/// The queries in code order, protocol v1's first (`v1_only`: only those).
+const fn queries<const N: usize>(v1_only: bool) -> [Query; N] {
+    let mut out = [Query::Status; N];
+    let mut n = 0;
+    let mut pass = 0;
+    while pass < 2 {
+        let mut i = 0;
+        while i < Query::IN_CODE_ORDER.len() {
+            let q = Query::IN_CODE_ORDER[i];
+            if q.is_extension() == (pass == 1) && n < N {
+                out[n] = q;
+                n += 1;
+            }
+            i += 1;
+        }
+        if v1_only {
+            break;
+        }
+        pass += 1;
+    }
+    out
 }
 
 impl Query {
     /// The queries of protocol v1 (spec §4), in code order.
-    pub const V1: [Query; 6] = [
-        Query::Battery,
-        Query::Position,
-        Query::CannonStatus,
-        Query::Gps,
-        Query::AllSensors,
-        Query::Status,
-    ];
+    pub const V1: [Query; count_queries(true)] = queries(true);
 
-    /// Every query, v1 first, then the extensions.
-    pub const ALL: [Query; 12] = [
-        Query::Battery,
-        Query::Position,
-        Query::CannonStatus,
-        Query::Gps,
-        Query::AllSensors,
-        Query::Status,
-        Query::GpsPrecise,
-        Query::Telemetry,
-        Query::Diagnostics,
-        Query::Version,
-        Query::Counters,
-        Query::Options,
-    ];
+    /// Every query, v1 first, then the extensions (each in code order).
+    pub const ALL: [Query; count_queries(false)] = queries(false);
 
     /// The query a code selects, if it is one.
     pub const fn from_code(code: u8) -> Option<Query> {
@@ -218,45 +427,43 @@ impl Query {
     pub const fn code(self) -> u8 {
         self as u8
     }
-
-    /// True for the extension queries of docs/protocol.md §6.
-    ///
-    /// Their responses start with the query's code and come from one buffer the main loop
-    /// fills once it has seen the query's write: a master writes the query, then reads (the
-    /// driver does); a combined write-then-read sent before the controller saw the query may
-    /// return another extension response, which its first byte tells apart, and is retried.
-    pub const fn is_extension(self) -> bool {
-        matches!(
-            self,
-            Query::GpsPrecise
-                | Query::Telemetry
-                | Query::Diagnostics
-                | Query::Version
-                | Query::Counters
-                | Query::Options
-        )
-    }
-
-    /// Length of its response in bytes, PEC excluded (spec §4). For 0xE5 the length depends
-    /// on the selected fields ([`response::TelemetryFields::response_len`]); this is its
-    /// maximum.
-    pub const fn response_len(self) -> usize {
-        match self {
-            Query::Battery => response::Battery::LEN,
-            Query::Position => response::Position::LEN,
-            Query::CannonStatus => 1,
-            Query::Gps => response::Gps::LEN,
-            Query::AllSensors => response::AllSensors::LEN,
-            Query::Status => 1,
-            Query::GpsPrecise => response::GpsPrecise::LEN,
-            Query::Telemetry => response::TelemetryFields::all().response_len(),
-            Query::Diagnostics => response::DIAGNOSTICS_LEN,
-            Query::Version => response::Version::LEN,
-            Query::Counters => response::CountersReport::LEN,
-            Query::Options => response::Options::LEN,
-        }
-    }
 }
+
+// The hand-tuned conversions agree with the table, for every byte: a row added to the table
+// fails the build here until they know it.
+const _: () = {
+    let mut b = 0;
+    while b <= u8::MAX as usize {
+        let code = b as u8;
+        let mut row = None;
+        let mut i = 0;
+        while i < Code::TABLE.len() {
+            if Code::TABLE[i].code == code {
+                row = Some(Code::TABLE[i]);
+            }
+            i += 1;
+        }
+        let (is_query, in_build) = match row {
+            Some(r) => (matches!(r.kind, CodeKind::Query), r.in_this_build()),
+            None => (false, false),
+        };
+        match Query::from_code(code) {
+            Some(q) => assert!(is_query && q as u8 == code),
+            None => assert!(!is_query),
+        }
+        match Query::accepted(code) {
+            Some(q) => assert!(is_query && in_build && q as u8 == code),
+            None => assert!(!(is_query && in_build)),
+        }
+        b += 1;
+    }
+    // Codes ascend in the table (one row per code).
+    let mut i = 1;
+    while i < Code::TABLE.len() {
+        assert!(Code::TABLE[i - 1].code < Code::TABLE[i].code);
+        i += 1;
+    }
+};
 
 #[cfg(test)]
 mod tests {
@@ -306,5 +513,258 @@ mod tests {
                 "{q:?}"
             );
         }
+    }
+
+    // ---- the documentation's tables against the command table ----------------------------
+
+    use std::collections::BTreeSet;
+    use std::string::{String, ToString};
+    use std::vec::Vec;
+
+    const PROTOCOL_MD: &str = include_str!("../../docs/protocol.md");
+    const README_MD: &str = include_str!("../../README.md");
+
+    /// The text of the section whose `## ` heading starts with `heading`, to the next `## `.
+    #[track_caller]
+    fn section<'a>(doc: &'a str, heading: &str) -> &'a str {
+        let start = doc
+            .find(&std::format!("\n## {heading}"))
+            .unwrap_or_else(|| panic!("no section '## {heading}'"));
+        let rest = &doc[start + 1..];
+        let end = rest[3..].find("\n## ").map_or(rest.len(), |e| e + 3);
+        &rest[..end]
+    }
+
+    /// The body rows of the Markdown table whose header row starts with `header`, as cells.
+    #[track_caller]
+    fn table(text: &str, header: &str) -> Vec<Vec<String>> {
+        let lines: Vec<&str> = text.lines().collect();
+        let at = lines
+            .iter()
+            .position(|l| l.starts_with(header))
+            .unwrap_or_else(|| panic!("no table '{header}'"));
+        lines[at + 2..]
+            .iter()
+            .take_while(|l| l.starts_with('|'))
+            .map(|l| {
+                l.trim_matches('|')
+                    .split('|')
+                    .map(|c| c.trim().to_string())
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The codes a cell names: `0x20`, `0x30, 0x31`, ranges `0xF1–0xF4`.
+    fn codes(cell: &str) -> Vec<u8> {
+        let hex = |s: &str| u8::from_str_radix(s.get(2..4)?, 16).ok();
+        let mut out = Vec::new();
+        let mut rest = cell;
+        while let Some(i) = rest.find("0x") {
+            rest = &rest[i..];
+            let Some(first) = hex(rest) else { break };
+            rest = &rest[4..];
+            match rest.strip_prefix('–').filter(|r| r.starts_with("0x")) {
+                Some(r) => {
+                    let last = hex(r).unwrap();
+                    out.extend(first..=last);
+                    rest = &r[4..];
+                }
+                None => out.push(first),
+            }
+        }
+        out
+    }
+
+    /// The numbers in a text, in order.
+    fn numbers(text: &str) -> Vec<u32> {
+        text.split(|c: char| !c.is_ascii_digit())
+            .filter_map(|n| n.parse().ok())
+            .collect()
+    }
+
+    #[track_caller]
+    fn row(code: u8) -> &'static CodeInfo {
+        Code::from(code)
+            .info()
+            .unwrap_or_else(|| panic!("{code:#04x} is no code of the table"))
+    }
+
+    /// The codes of the table's rows that `f` picks.
+    fn rows(f: impl Fn(&CodeInfo) -> bool) -> BTreeSet<u8> {
+        Code::TABLE
+            .iter()
+            .filter(|r| f(r))
+            .map(|r| r.code)
+            .collect()
+    }
+
+    /// A cell describing a one-byte command's data names its largest value, the largest number
+    /// before any `→`.
+    #[track_caller]
+    fn check_data(r: &CodeInfo, cell: &str) {
+        let CodeData::Byte { max } = r.data else {
+            panic!("{:#04x}: no one-byte data in the table", r.code)
+        };
+        let before = cell.split('→').next().unwrap_or("");
+        assert_eq!(
+            numbers(before).into_iter().max(),
+            Some(max as u32),
+            "{:#04x}: data '{cell}'",
+            r.code
+        );
+    }
+
+    /// A cell giving a query's response length: `5 bytes`, `1 byte`.
+    #[track_caller]
+    fn check_response(r: &CodeInfo, cell: &str) {
+        let n = numbers(cell);
+        assert_eq!(
+            n.first().map(|&n| n as usize),
+            r.response_len,
+            "{:#04x}: response '{cell}'",
+            r.code
+        );
+    }
+
+    /// docs/protocol.md §1's length table: each row's codes, v1 and **ext**, are the table's
+    /// codes of that kind.
+    #[test]
+    fn protocol_md_lengths_follow_the_table() {
+        let rows_md = table(section(PROTOCOL_MD, "1. "), "| codes | accepted lengths");
+        assert_eq!(rows_md.len(), 4);
+        for cells in rows_md {
+            let cell = &cells[0];
+            let (v1, ext) = cell.split_once("**ext**").unwrap_or((cell, ""));
+            let is: fn(&CodeInfo) -> bool = if cell.starts_with("0x00") {
+                |r| r.kind == CodeKind::Pointer
+            } else if cell.starts_with("queries") {
+                |r| r.kind == CodeKind::Query
+            } else if cell.starts_with("one data byte") {
+                |r| matches!(r.data, CodeData::Byte { .. })
+            } else if cell.starts_with("16-bit data") {
+                |r| r.data == CodeData::Word && r.pec == PecRule::Always
+            } else {
+                panic!("a length row the test does not know: {cell}")
+            };
+            let named = |part: &str| codes(part).into_iter().collect::<BTreeSet<u8>>();
+            assert_eq!(named(v1), rows(|r| is(r) && !r.extension), "v1: {cell}");
+            assert_eq!(named(ext), rows(|r| is(r) && r.extension), "ext: {cell}");
+        }
+    }
+
+    /// docs/protocol.md §2's command table: the protocol v1 commands, their names and data.
+    #[test]
+    fn protocol_md_commands_follow_the_table() {
+        let mut seen = BTreeSet::new();
+        for cells in table(section(PROTOCOL_MD, "2. "), "| code | name | data |") {
+            let [code] = codes(&cells[0])[..] else {
+                panic!("one code per row: {cells:?}")
+            };
+            let r = row(code);
+            assert!(r.kind == CodeKind::Command && !r.extension, "{code:#04x}");
+            assert_eq!(cells[1], r.name, "{code:#04x}");
+            check_data(r, &cells[2]);
+            seen.insert(code);
+        }
+        assert_eq!(seen, rows(|r| r.kind == CodeKind::Command && !r.extension));
+    }
+
+    /// docs/protocol.md §6's table: every extension code, its name (a row of one code), its
+    /// write and its response.
+    #[test]
+    fn protocol_md_extensions_follow_the_table() {
+        let mut seen = BTreeSet::new();
+        for cells in table(section(PROTOCOL_MD, "6. "), "| code | name | write |") {
+            if cells[0] == "any" {
+                continue; // PEC framing, on every code
+            }
+            let listed = codes(&cells[0]);
+            for &code in &listed {
+                let r = row(code);
+                assert!(r.extension, "{code:#04x}");
+                if listed.len() == 1 {
+                    assert_eq!(cells[1], r.name, "{code:#04x}");
+                }
+                let write = &cells[2];
+                if write == "query" {
+                    assert_eq!(r.kind, CodeKind::Query, "{code:#04x}");
+                    if cells[3].contains('+') {
+                        // 0xE5: so many bytes + the selected fields.
+                        assert!(r.response_len > numbers(&cells[3]).first().map(|&n| n as usize));
+                    } else {
+                        check_response(r, &cells[3]);
+                    }
+                } else {
+                    // `[code, d]` or `[code, lo, hi, pec]`.
+                    let bracket = write.split(['[', ']']).nth(1).unwrap_or("");
+                    let fields: Vec<&str> = bracket.split(", ").collect();
+                    if fields.len() == 4 {
+                        assert_eq!(
+                            (r.data, r.pec),
+                            (CodeData::Word, PecRule::Always),
+                            "{write}"
+                        );
+                    } else {
+                        assert_eq!(fields.len(), 2, "{code:#04x}: {write}");
+                        check_data(r, fields[1]);
+                    }
+                }
+                seen.insert(code);
+            }
+        }
+        assert_eq!(seen, rows(|r| r.extension));
+    }
+
+    /// docs/protocol.md §8's headings: one per query, `### 0xE0 Get Battery (5 bytes)`, with
+    /// **ext** on the extensions' and the response length (at most, for 0xE5).
+    #[test]
+    fn protocol_md_layouts_follow_the_table() {
+        let mut seen = BTreeSet::new();
+        for line in section(PROTOCOL_MD, "8. ").lines() {
+            let Some(heading) = line.strip_prefix("### 0x") else {
+                continue;
+            };
+            let code = u8::from_str_radix(&heading[..2], 16).unwrap();
+            let (name, paren) = heading[3..].split_once(" (").unwrap();
+            let r = row(code);
+            assert_eq!(r.kind, CodeKind::Query, "{code:#04x}");
+            assert_eq!(name, r.name, "{code:#04x}");
+            assert_eq!(
+                paren.contains("**ext**"),
+                r.extension,
+                "{code:#04x}: {line}"
+            );
+            let len = numbers(paren).last().map(|&n| n as usize);
+            assert_eq!(len, r.response_len, "{code:#04x}: {line}");
+            seen.insert(code);
+        }
+        assert_eq!(seen, rows(|r| r.kind == CodeKind::Query));
+    }
+
+    /// The README's table: every protocol v1 code but the read pointer, with its name, and a
+    /// command's data or a query's response length.
+    #[test]
+    fn readme_protocol_table_follows_the_table() {
+        let mut seen = BTreeSet::new();
+        let text = section(README_MD, "The protocol at a glance");
+        for cells in table(text, "| code | command | data | code | query |") {
+            for triple in cells.chunks(3) {
+                let listed = codes(&triple[0]);
+                let names: Vec<&str> = triple[1].split(", ").collect();
+                assert_eq!(names.len(), listed.len(), "{triple:?}");
+                for (&code, name) in listed.iter().zip(names) {
+                    let r = row(code);
+                    assert!(!r.extension, "{code:#04x}");
+                    assert_eq!(name, r.name, "{code:#04x}");
+                    match r.kind {
+                        CodeKind::Query => check_response(r, &triple[2]),
+                        _ => check_data(r, &triple[2]),
+                    }
+                    seen.insert(code);
+                }
+            }
+        }
+        assert_eq!(seen, rows(|r| !r.extension && r.kind != CodeKind::Pointer));
     }
 }

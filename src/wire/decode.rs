@@ -1,6 +1,7 @@
 //! Decoding one write into a [`Frame`]: [`decode`], with the PEC check and the fused protocol-v1
 //! check the controller of a v1 build obeys from ([`check_v1`], [`v1_command`]).
 
+use super::code::{takes_one_byte, Raw};
 #[cfg(not(feature = "ext"))]
 use super::ErrorCode;
 use super::{
@@ -25,13 +26,15 @@ fn check_pec(address: u8, bytes: &[u8], payload: usize) -> Result<bool, DecodeEr
 }
 
 #[cfg(feature = "ext")]
-/// The codes whose data is a little-endian `u16`/`i16` (**ext**): `[code, lo, hi, pec]`, the
-/// PEC not optional ([`Code::pec_always`]). `None` for every other code.
+/// The codes whose data is a little-endian `u16`/`i16` (**ext**, [`CodeData::Word`](super::CodeData::Word)):
+/// `[code, lo, hi, pec]`, the PEC not optional ([`Code::pec_always`](super::Code::pec_always)).
+/// `None` for every other code.
 fn decode16(address: u8, code: u8, bytes: &[u8]) -> Option<Result<Frame, DecodeError>> {
-    // 0x12 Rotate, 0x13 Elevate, 0x22 Move, 0x23 Turn; 0x50 telemetry select, 0x61 link timeout.
     let axis = match code {
-        0x12 | 0x13 | 0x22 | 0x23 => Some(axis_of(code)),
-        0x50 | 0x61 => None,
+        Raw::TurretRotate16 | Raw::TurretElevate16 | Raw::TracksMove16 | Raw::TracksTurn16 => {
+            Some(axis_of(code))
+        }
+        Raw::TelemetrySelect | Raw::OptionLinkTimeout => None,
         _ => return None,
     };
     // Always with their PEC: `[code, lo, hi]` alone would be what a one-bit error in the code
@@ -51,7 +54,7 @@ fn decode16(address: u8, code: u8, bytes: &[u8]) -> Option<Result<Frame, DecodeE
             Some(axis) => CentiPercent::new(data as i16)
                 .map(|v| Command::Speed16(axis, v))
                 .ok_or(out_of_range)?,
-            None if code == 0x50 => response::TelemetryFields::from_bits(data)
+            None if code == Raw::TelemetrySelect => response::TelemetryFields::from_bits(data)
                 .map(Command::SelectTelemetry)
                 .ok_or(out_of_range)?,
             None => LinkTimeout::from_millis(data)
@@ -72,16 +75,6 @@ const fn axis_of(code: u8) -> Axis {
         2 => Axis::Rotate,
         _ => Axis::Elevate,
     }
-}
-
-/// The codes that take exactly one data byte (plus an optional PEC, with `ext`) in this build.
-const fn takes_one_byte(code: u8) -> bool {
-    // 0x10, 0x11 turret; 0x20, 0x21 tracks; 0x30 laser, 0x31 IR, 0x32 fire; 0x40, 0x41 lights;
-    // 0xFF E-stop; with `ext` also 0x33 arm, 0x60 PEC mandatory, 0x62 arming required.
-    matches!(
-        code,
-        0x10 | 0x11 | 0x20 | 0x21 | 0x30..=0x32 | 0x40 | 0x41 | 0xFF
-    ) || (cfg!(feature = "ext") && matches!(code, 0x33 | 0x60 | 0x62))
 }
 
 /// Decodes one write received at `address` (docs/protocol.md §1–2, §5).
@@ -107,7 +100,7 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
     };
     let len = bytes.len();
     let wrong_length = DecodeError::WrongLength { code, len };
-    if code == 0x00 {
+    if code == Raw::ReadPointer {
         // The read pointer.
         return if len == 1 {
             Ok(Frame {
@@ -155,26 +148,28 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
         _ => Err(out_of_range),
     };
     let command = match code {
-        0x10 | 0x11 | 0x20 | 0x21 => WireScale::new(data)
-            .map(|w| Command::Speed(axis_of(code), w.to_percent()))
-            .ok_or(out_of_range)?,
-        0x30 => switch(Command::Laser)?,
-        0x31 => switch(Command::Ir)?,
-        0x32 => Command::Fire { pulse_ms: data },
-        0x40 | 0x41 => LightMode::from_raw(data)
+        Raw::TurretRotate | Raw::TurretElevate | Raw::TracksMove | Raw::TracksTurn => {
+            WireScale::new(data)
+                .map(|w| Command::Speed(axis_of(code), w.to_percent()))
+                .ok_or(out_of_range)?
+        }
+        Raw::Laser => switch(Command::Laser)?,
+        Raw::Ir => switch(Command::Ir)?,
+        Raw::CannonFire => Command::Fire { pulse_ms: data },
+        Raw::FrontLights | Raw::RearLights => LightMode::from_raw(data)
             .map(|m| Command::Light(light_of(code), m))
             .ok_or(out_of_range)?,
-        0xFF => match data {
+        Raw::EmergencyStop => match data {
             0 => Command::EmergencyStop,
             1 => Command::Resume,
             _ => return Err(out_of_range),
         },
         #[cfg(feature = "ext")]
-        0x33 => switch(Command::Arm)?,
+        Raw::Arm => switch(Command::Arm)?,
         #[cfg(feature = "ext")]
-        0x60 => switch(|on| Command::Set(Setting::PecRequired(on)))?,
+        Raw::OptionPecRequired => switch(|on| Command::Set(Setting::PecRequired(on)))?,
         #[cfg(feature = "ext")]
-        0x62 => switch(|on| Command::Set(Setting::ArmingRequired(on)))?,
+        Raw::OptionArmingRequired => switch(|on| Command::Set(Setting::ArmingRequired(on)))?,
         // `takes_one_byte` let no other code through.
         _ => return Err(DecodeError::UnknownCode(code)),
     };
@@ -207,13 +202,15 @@ pub(crate) fn check_v1(bytes: &[u8], len: u8) -> Result<(u8, u8), (ErrorCode, De
     // shared by the codes: one compare for all of them below.
     let max = match code {
         // The read pointer (or the probe): no data, no PEC.
-        0x00 => {
+        Raw::ReadPointer => {
             return if len <= 1 { Ok((0, 0)) } else { wrong_length };
         }
         // The queries of protocol v1 ([`Query::accepted`]): [q], [q, x] (x ignored, or a PEC:
         // indistinguishable), [q, x, pec]; and the fire pulse, any length.
-        0xE0..=0xE3 | 0xEF | 0xF0 | 0x32 => u8::MAX,
-        0xFF => 1,
+        Raw::GetBattery..=Raw::GetGps | Raw::GetAllSensors | Raw::GetStatus | Raw::CannonFire => {
+            u8::MAX
+        }
+        Raw::EmergencyStop => 1,
         // The pairs 0x10/0x11, 0x20/0x21 (the axes: 200), 0x30/0x31 (1), 0x40/0x41 (2): worked
         // out from the high nibble (no compare a code, and no lookup table in SRAM).
         _ if code.wrapping_sub(0x10) & 0xCE == 0 => {
@@ -250,21 +247,23 @@ pub(crate) fn check_v1(bytes: &[u8], len: u8) -> Result<(u8, u8), (ErrorCode, De
 pub(crate) fn v1_command(code: u8, data: u8, probe: bool) -> Command {
     let on = data != 0;
     match code {
-        0x00 if probe => Command::Probe,
-        0x00 => Command::ReadPointer,
-        0x10 | 0x11 | 0x20 | 0x21 => match WireScale::new(data) {
-            Some(w) => Command::Speed(axis_of(code), w.to_percent()),
-            None => Command::Probe,
-        },
-        0x30 => Command::Laser(on),
-        0x31 => Command::Ir(on),
-        0x32 => Command::Fire { pulse_ms: data },
-        0x40 | 0x41 => match LightMode::from_raw(data) {
+        Raw::ReadPointer if probe => Command::Probe,
+        Raw::ReadPointer => Command::ReadPointer,
+        Raw::TurretRotate | Raw::TurretElevate | Raw::TracksMove | Raw::TracksTurn => {
+            match WireScale::new(data) {
+                Some(w) => Command::Speed(axis_of(code), w.to_percent()),
+                None => Command::Probe,
+            }
+        }
+        Raw::Laser => Command::Laser(on),
+        Raw::Ir => Command::Ir(on),
+        Raw::CannonFire => Command::Fire { pulse_ms: data },
+        Raw::FrontLights | Raw::RearLights => match LightMode::from_raw(data) {
             Some(m) => Command::Light(light_of(code), m),
             None => Command::Probe,
         },
-        0xFF if on => Command::Resume,
-        0xFF => Command::EmergencyStop,
+        Raw::EmergencyStop if on => Command::Resume,
+        Raw::EmergencyStop => Command::EmergencyStop,
         _ => match Query::accepted(code) {
             Some(q) => Command::Select(q),
             None => Command::Probe,
@@ -300,6 +299,92 @@ mod tests {
     #[track_caller]
     fn err(bytes: &[u8], e: DecodeError) {
         assert_eq!(decode(A, bytes), Err(e), "{bytes:02x?}");
+    }
+
+    /// What `decode` does with a write, by kind.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    enum Outcome {
+        Ok,
+        /// Decoded, or out of range: a 16-bit value's range is its type's.
+        OkOrOutOfRange,
+        Err(ErrorCode),
+        PecMissing,
+    }
+
+    /// What the command table's row says `decode` does with `bytes`.
+    fn by_the_table(bytes: &[u8]) -> Outcome {
+        let code = bytes[0];
+        let Some(row) = Code::TABLE
+            .iter()
+            .find(|r| r.code == code)
+            .filter(|r| r.in_this_build())
+        else {
+            return Outcome::Err(ErrorCode::UnknownCode);
+        };
+        let n = bytes.len();
+        let (_, longest) = row.lengths();
+        let data = |ok: Outcome| match row.data {
+            CodeData::Byte { max } if bytes[1] > max => Outcome::Err(ErrorCode::OutOfRange),
+            CodeData::Word => Outcome::OkOrOutOfRange,
+            _ => ok,
+        };
+        let with_pec = PEC_FRAMING && row.pec != PecRule::Never && n == longest + 1;
+        let pec_right = bytes[n - 1] == pec::of_write(A, &bytes[..n - 1]);
+        if with_pec && !pec_right {
+            Outcome::Err(ErrorCode::PecMismatch)
+        } else if with_pec {
+            data(Outcome::Ok)
+        } else if row.pec == PecRule::Always && n == longest {
+            Outcome::PecMissing
+        } else if row.pec != PecRule::Always && (row.lengths().0..=longest).contains(&n) {
+            data(Outcome::Ok)
+        } else {
+            Outcome::Err(ErrorCode::WrongLength)
+        }
+    }
+
+    /// `decode` against the command table (`Code::TABLE`): every code, with every data byte, at
+    /// every length up to one past the longest, with a right and a wrong PEC, is decoded or
+    /// rejected as its row says; what decodes is a command of that code, and re-encodes to it.
+    #[test]
+    #[cfg(not(fuzzing))]
+    fn decode_follows_the_command_table() {
+        for code in 0..=u8::MAX {
+            for data in 0..=u8::MAX {
+                let payloads: [&[u8]; 3] = [&[code], &[code, data], &[code, data, 0x10]];
+                for payload in payloads {
+                    let p = pec::of_write(A, payload);
+                    let mut writes = std::vec![payload.to_vec()];
+                    for last in [p, p ^ 1] {
+                        let mut w = payload.to_vec();
+                        w.push(last);
+                        writes.push(w);
+                    }
+                    for bytes in writes {
+                        let expected = by_the_table(&bytes);
+                        let got = decode(A, &bytes);
+                        let seen = match got {
+                            Ok(_) if expected == Outcome::OkOrOutOfRange => expected,
+                            Err(DecodeError::OutOfRange { .. })
+                                if expected == Outcome::OkOrOutOfRange =>
+                            {
+                                expected
+                            }
+                            Ok(_) => Outcome::Ok,
+                            Err(DecodeError::PecMissing { .. }) => Outcome::PecMissing,
+                            Err(e) => Outcome::Err(e.code()),
+                        };
+                        assert_eq!(seen, expected, "{bytes:02x?}: {got:?}");
+                        if let Ok(f) = got {
+                            let encoded = f.command.encode();
+                            assert_eq!(encoded.as_bytes().first(), Some(&code), "{bytes:02x?}");
+                            let longest = Code::from(code).info().map_or(0, |r| r.lengths().1);
+                            assert_eq!(f.pec, bytes.len() > longest, "{bytes:02x?}");
+                        }
+                    }
+                }
+            }
+        }
     }
 
     fn pct(v: i8) -> Percent {

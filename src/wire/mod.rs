@@ -1,6 +1,9 @@
 //! The wire format: command codes, frame decoding and encoding, response layouts, the status
 //! byte and the PEC. Nothing here holds state.
 //!
+//! Every code of the protocol is one row of one table, in `code.rs`: [`Code`], [`Query`], the
+//! table as data ([`Code::TABLE`]) and the code sets the decoder checks derive from it.
+//!
 //! # Guarantees
 //!
 //! No function in this module panics, on any input: decoding takes any `&[u8]` and returns a
@@ -54,7 +57,9 @@ pub mod response;
 mod status;
 mod values;
 
-pub use code::{Code, Query};
+#[cfg(not(feature = "ext"))]
+pub(crate) use code::Raw;
+pub use code::{Code, CodeData, CodeInfo, CodeKind, PecRule, Query};
 pub use command::{Command, Encoded, Frame, LinkTimeout, Setting};
 pub use decode::decode;
 #[cfg(not(feature = "ext"))]
