@@ -133,7 +133,8 @@ macro_rules! command_table {
                 extension: command_table!(@ext $since),
             },)+];
 
-            /// Its row of [`Code::TABLE`]; `None` for an unknown code.
+            /// Its row of [`Code::TABLE`]; `None` for an unknown code. A search of the table:
+            /// for host tools and tests (on AVR a table read at run time is copied to SRAM).
             pub const fn info(self) -> Option<&'static CodeInfo> {
                 let code = match self {
                     $(Code::$variant => $code,)+
@@ -233,7 +234,6 @@ macro_rules! command_table {
         /// Each code as a `u8` constant named after its [`Code`] variant, for `match`es on the
         /// code byte (the decoder's and the controller's), which the compiler turns into compares
         /// (a match on [`Code`] would convert the byte first: a 32-way match).
-        #[allow(non_upper_case_globals)]
         pub(crate) struct Raw;
 
         #[allow(non_upper_case_globals, dead_code)]
