@@ -14,7 +14,7 @@ stages=("${@:-core cli cross python fuzz boards}")
 stages=(${stages[*]})
 FUZZ_SECONDS=${FUZZ_SECONDS:-30}
 
-say() { printf '\n== test: %s\n' "$*"; }
+say() { printf '\n== test [%ds]: %s\n' "$SECONDS" "$*"; }
 want() { local s; for s in "${stages[@]}"; do [ "$s" = "$1" ] && return 0; done; return 1; }
 
 if want core; then
