@@ -1,29 +1,44 @@
 //! An interrupt-driven TWI (I2C) slave for the ATmega328P that releases SCL under 2 µs
-//! (24 cycles, interrupt response included) after each bus event.
+//! (19 cycles, interrupt response included) after each bus event.
 //!
 //! The TWI holds SCL low from the moment it sets TWINT until software clears it, so every
 //! cycle between the two is clock stretching (which the Raspberry Pi's I2C block mishandles).
 //! This driver splits the interrupt in two:
 //!
-//! 1. **Front end** (`__vector_24`, naked asm): keeps r24, SREG and r25 in GPIOR0–GPIOR2 (one
+//! 1. **Front end** (`__vector_24`, naked asm): keeps r24 and r25 in GPIOR0 and GPIOR2 (one
 //!    cycle each way, where a push and a pop take four), reads TWSR and the received byte,
 //!    loads the byte to transmit — *prepared in advance* by the handler — into TWDR and writes
-//!    TWCR to release SCL: 18 cycles from vector entry, 24 from TWINT (the vector's `rjmp`
-//!    and the interrupt response included), whatever the state. **The driver owns GPIOR0,
+//!    TWCR to release SCL: 13 cycles from vector entry, 19 from TWINT (the vector's `rjmp`
+//!    and the interrupt response included), whatever the state. It then dispatches on the
+//!    status with skip instructions, which change no SREG flag. **The driver owns GPIOR0,
 //!    GPIOR1 and GPIOR2** from [`init`] on; nothing else may use them then (before it, the
 //!    board's boot code keeps the bootloader's reset flags in GPIOR0:
 //!    `board::__hull_boot_flags`).
 //! 2. **Handler** (your `fn(Event)`): runs with SCL already released and interrupts still off.
 //!    It consumes the [`Event`] and calls [`set_tx`] with the byte the next read request will
 //!    transmit. The [`twi_slave_interrupt!`](crate::twi_slave_interrupt) macro compiles it
-//!    into six plain `extern "C"` bodies, one per status group: own address + W while
-//!    [`read_ready`] is set (0x60, [`Event::StartWriteReady`]), a byte received (0x80–0x98), a
-//!    byte sent (0xB8, and 0xA8 while [`read_ready`] is set), STOP / repeated START (0xA0), the
-//!    read's NACK (0xC0, 0xC8), and the rest (with the status in r24). Before calling a body
-//!    the front end pushes only the call-clobbered registers that body may touch, as the
-//!    macro's invocation lists them (all twelve for the rest): no register is saved twice, and
-//!    none that the body leaves alone. The simavr harness checks the lists against the
-//!    disassembly.
+//!    into three bodies: a byte received (0x80, 0x90), a byte sent (0xB8, and 0xA8 while
+//!    [`read_ready`] is set), and the rest (STOP / repeated START, the read's NACK, and every
+//!    other status). Own address + W while [`read_ready`] is set (0x60) has no body: the front
+//!    end notes it in a few cycles, and the handler sees [`Event::StartWriteReady`] just before
+//!    the event that follows it (the write's first byte, or its STOP).
+//!
+//! # Register saves
+//!
+//! No register list is kept by hand. The front end changes only r24 and r25 and no SREG flag
+//! before it hands a status to its body, under a contract the compiler keeps whatever the
+//! handler, the core, the opt-level or the toolchain:
+//!
+//! - the byte bodies are `extern "avr-interrupt"` functions: the front end gives r24 and r25
+//!   back and jumps to the body, whose compiler-written prologue saves SREG and every register
+//!   the body uses (all call-clobbered ones if it calls a function), and whose epilogue
+//!   restores them and returns with `reti`;
+//! - the rest is an `extern "C"` function, called with SREG in GPIOR1 and every register the C
+//!   ABI lets a function change (r0, r1, r18–r23, r26, r27, r30, r31) pushed, r1 cleared.
+//!
+//! The simavr harness checks both sides on the disassembly of every build
+//! (`simavr-harness/src/saves.rs`), and at run time that every interrupt gives back every
+//! register; neither check is what keeps the saves right.
 //!
 //! # The byte to transmit is always ready
 //!
@@ -35,19 +50,21 @@
 //!
 //! # Repeated START versus STOP
 //!
-//! The TWI reports both as status 0xA0. The front end samples SDA (PC4) for that status only,
-//! a few cycles after the SCL release, and passes it to the STOP body: after a STOP the bus is
+//! The TWI reports both as status 0xA0. The front end samples SDA (PC4) on its call path (so
+//! for that status), a few dozen cycles after the SCL release, and passes it to the body:
+//! after a STOP the bus is
 //! idle (SDA high); after a repeated START to an address whose top three bits are 0 (0x08 is
 //! `0001000`) the master holds SDA low for the first three address bits, at least 7.5 µs (120
 //! cycles) at 400 kHz from the release. [`Event::Stop`] carries the guess; treat it as a hint
-//! (a STOP followed at once by a new START reads as repeated START). Sampled before the
-//! release, for every status, it cost every interrupt 3 cycles.
+//! (a STOP followed at once by a new START reads as repeated START).
 //!
 //! # Budget
 //!
 //! ACKs (TWEA = 1) but for a data byte the handler refuses with [`nack_next`]; no general call.
-//! Registers the front end uses before it releases SCL: r24, r25, SREG (kept in GPIOR0–GPIOR2,
-//! not on the stack).
+//! Registers the front end uses before it releases SCL: r24, r25 (kept in GPIOR0 and GPIOR2,
+//! not on the stack). The dispatch needs TWPS = 0 (TWSR's low bits read 0), which [`init`]
+//! sets. A bus error (0x00) is released like every status, then the TWI reset with TWSTO a few
+//! cycles later (in slave mode, TWSTO returns it to the unaddressed state).
 
 use core::ptr::{read_volatile, write_volatile};
 
@@ -75,6 +92,8 @@ pub static mut TWI_TX: u8 = 0;
 #[doc(hidden)]
 #[no_mangle]
 pub static mut TWI_RX: u8 = 0;
+/// 0: no read ready; 1: the read is ready ([`set_read_ready`]); 2: own address + W came on
+/// the ready read, and the handler has not been told yet ([`Event::StartWriteReady`]).
 #[doc(hidden)]
 #[no_mangle]
 pub static mut TWI_READY: u8 = 0;
@@ -85,10 +104,12 @@ pub enum Event {
     /// Own address + W (0x60, or 0x68/0x70/0x78).
     StartWrite,
     /// Own address + W (0x60) while [`read_ready`] was set: the handler's speculative read is
-    /// open and has served nothing. The handler must clear [`read_ready`], and should call no
-    /// function (this status has a body of its own, whose save list stays short).
+    /// open and has served nothing. The front end noted it (and cleared [`read_ready`]) in the
+    /// address's interrupt; the handler sees this event in the next interrupt of the write,
+    /// just before that interrupt's own ([`Event::Received`], [`Event::Stop`], …).
     StartWriteReady,
-    /// A data byte was received and acknowledged (0x80).
+    /// A data byte was received and acknowledged (0x80). Its body, as [`Event::Sent`]'s, is
+    /// cheapest with no function call.
     Received(u8),
     /// A data byte was received and not acknowledged (0x88): the handler had called
     /// [`nack_next`]. The TWI no longer listens to this write; it recognises its address again.
@@ -103,8 +124,9 @@ pub enum Event {
     StartRead,
     /// The previous byte was acknowledged (0xB8), or own address + R (0xA8) while
     /// [`read_ready`] was set: the byte from [`set_tx`] is being sent. The handler must clear
-    /// [`read_ready`] (a no-op for 0xB8), and should call no function (these two statuses have
-    /// a body of their own, whose save list stays short).
+    /// [`read_ready`] (a no-op for 0xB8), and should call no function (this body's prologue
+    /// then saves only the registers it uses, where a call makes it save every call-clobbered
+    /// one).
     Sent,
     /// The master NACKed the last byte (0xC0/0xC8): the read is over.
     ReadDone,
@@ -118,6 +140,7 @@ pub enum Event {
 pub fn init(address: u8) {
     // SAFETY: TWI registers of the ATmega328P.
     unsafe {
+        write_volatile(TWSR, 0); // TWPS = 0, which the front end's dispatch relies on
         write_volatile(TWAR, address << 1);
         write_volatile(TWCR, TWEA | TWEN | TWIE);
     }
@@ -140,11 +163,12 @@ pub fn set_read_ready(ready: bool) {
     unsafe { write_volatile(core::ptr::addr_of_mut!(TWI_READY), ready as u8) }
 }
 
-/// The last [`set_read_ready`] value.
+/// The last [`set_read_ready`] value (false, too, once own address + W came on the ready
+/// read: see [`Event::StartWriteReady`]).
 #[inline(always)]
 pub fn read_ready() -> bool {
     // SAFETY: a byte load (single-byte accesses are atomic on AVR).
-    unsafe { read_volatile(core::ptr::addr_of!(TWI_READY)) != 0 }
+    unsafe { read_volatile(core::ptr::addr_of!(TWI_READY)) == 1 }
 }
 
 /// The byte the next read request transmits.
@@ -162,6 +186,22 @@ pub fn rx() -> u8 {
     unsafe { read_volatile(core::ptr::addr_of!(TWI_RX)) }
 }
 
+/// True once after the front end noted own address + W on a ready read (TWI_READY = 2, see
+/// [`Event::StartWriteReady`]); clears the note.
+#[doc(hidden)]
+#[inline(always)]
+pub fn take_write_started() -> bool {
+    // SAFETY: byte accesses of a static the front end writes with interrupts off, as this.
+    unsafe {
+        let p = core::ptr::addr_of_mut!(TWI_READY);
+        let started = read_volatile(p) == 2;
+        if started {
+            write_volatile(p, 0);
+        }
+        started
+    }
+}
+
 /// The byte the front end loaded into TWDR in this interrupt: the last [`set_tx`] value.
 #[inline(always)]
 pub fn tx() -> u8 {
@@ -169,10 +209,10 @@ pub fn tx() -> u8 {
     unsafe { read_volatile(core::ptr::addr_of!(TWI_TX)) }
 }
 
-/// The event of a status that reaches the front end's general body: every status but
-/// 0x80, 0x90, 0x98, 0xA0, 0xB8, 0xC0 and 0xC8, which go to bodies of their own (so the handler's
-/// `Received`, `Sent`, `Stop` and `ReadDone` arms are not compiled into the general body a
-/// second time: those statuses read as [`Event::Other`] here).
+/// The event of a status that reaches the front end's general body: every status but 0x80,
+/// 0x90, 0xA0, 0xB8, 0xC0 and 0xC8 (and 0xA8 and 0x60 while [`read_ready`] is set), which have
+/// paths of their own (so the handler's arms for those are not compiled into the general body
+/// a second time: those statuses read as [`Event::Other`] here).
 #[doc(hidden)]
 #[inline(always)]
 pub fn event_general(status: u8) -> Event {
@@ -181,13 +221,13 @@ pub fn event_general(status: u8) -> Event {
         0xA8 | 0xB0 => Event::StartRead,
         0x00 => Event::BusError,
         0x88 => Event::Nacked(rx()),
-        0x80 | 0x90 | 0x98 | 0xA0 | 0xB8 | 0xC0 | 0xC8 => Event::Other(0),
+        0x80 | 0x90 | 0xA0 | 0xB8 | 0xC0 | 0xC8 => Event::Other(0),
         other => Event::Other(other),
     }
 }
 
-/// [`Event::Stop`] from `pins`, the PINC value the front end sampled for its body of its own:
-/// SDA low is a repeated START (see the module docs).
+/// [`Event::Stop`] from `pins`, the PINC value the front end sampled for the STOP path: SDA
+/// low is a repeated START (see the module docs).
 #[doc(hidden)]
 #[inline(always)]
 pub fn event_stop(pins: u8) -> Event {
@@ -225,194 +265,142 @@ pub fn data() -> u8 {
 /// `$handler: fn(Event)` runs with interrupts disabled, after SCL was released. It must call
 /// [`set_tx`] as described in the module docs and should be `#[inline(always)]`.
 ///
-/// Each TWI status has a C-ABI body of its own, and the front end saves, before calling it,
-/// only the call-clobbered registers that body may touch (r24 and r25 it keeps in GPIOR0 and
-/// GPIOR2 for every status). For the general body (every status not below) it saves all twelve
-/// others. For the other five bodies the invocation lists them, as the compiler allocated them
-/// for this handler, such as the protocol v1 build's in `src/bin/hull.rs`:
-///
-/// ```ignore
-/// twi_slave_interrupt!(on_twi, saves {
-///     start_write: [r1],                   // Event::StartWriteReady
-///     received: [r18, r26, r27],           // Event::Received
-///     sent: [r1, r26, r27],                // Event::Sent
-///     read_done: [r1, r26, r27, r30, r31], // Event::ReadDone
-///     stop: [r1, r18, r19, r20, r26, r27, r30, r31], // Event::Stop
-/// });
-/// ```
-///
-/// When a list has r1, the front end clears it after the pushes (C code reads it as zero). A
-/// list that misses a register the body uses corrupts the interrupted code, so check the lists
-/// against the disassembly whenever the handler or the compiler changes: the simavr harness
-/// does (`simavr-harness/src/saves.rs`, run by its tests), and its emulation tests also check
-/// at run time that every interrupt gives back every register. A body that calls a function
-/// needs what that function uses saved too (the harness follows the calls), so keep the
-/// per-byte arms call-free: their lists stay short.
+/// No register is saved from a list kept by hand; each status group's body is entered under a
+/// contract the compiler keeps (see the module docs, "Register saves").
 #[macro_export]
 macro_rules! twi_slave_interrupt {
-    ($handler:path, saves {
-        start_write: [$($start:ident),* $(,)?],
-        received: [$($rx:ident),* $(,)?],
-        sent: [$($sent:ident),* $(,)?],
-        read_done: [$($done:ident),* $(,)?],
-        stop: [$($stop:ident),* $(,)?] $(,)?
-    }) => {
+    ($handler:path) => {
         #[unsafe(naked)]
         #[no_mangle]
         pub unsafe extern "C" fn __vector_24() {
             core::arch::naked_asm!(
-                // r24, SREG and r25 kept in GPIOR0, GPIOR1 and GPIOR2 (1 cycle each way, a
-                // push and a pop cost 4).
+                // r24 and r25 kept in GPIOR0 and GPIOR2 (1 cycle each way, a push and a pop
+                // cost 4). Up to the dispatch's end no instruction changes SREG.
                 "out 0x1e, r24",
-                "in r24, 0x3f",
-                "out 0x2a, r24",
                 "out 0x2b, r25",
-                "lds r25, 0xB9",  // TWSR
+                "lds r25, 0xB9",  // TWSR (TWPS = 0: its low three bits read 0)
                 "lds r24, 0xBB",  // TWDR: the byte received, if any
                 "sts {rx}, r24",
                 "lds r24, {tx}",  // the byte to transmit, prepared in advance
                 "sts 0xBB, r24",
                 "ldi r24, 0xC5",  // TWINT | TWEA | TWEN | TWIE
-                "andi r25, 0xF8",
-                "brne 1f",
-                "ldi r24, 0xD5",  // bus error: + TWSTO
-                "1:",
                 "sts 0xBC, r24",  // release SCL
-                // Dispatch (r24 and r25 only) to a body per status, each called with its own
-                // save list (see the macro's docs). Own address + R first: it begins every
-                // read.
-                "cpi r25, 0xA8",  // own address + R, with the read ready: as 0xB8
-                "brne 10f",
-                "lds r24, {ready}",
-                "tst r24",
-                "brne 30f",
-                "rjmp 90f",
-                "10:",
-                "cpi r25, 0x80",
-                "brcs 5f",        // 0x60 (own address + W) with the read ready, or general
-                "cpi r25, 0x88",  // a byte NACKed: the general body (rare)
-                "breq 91f",
-                "cpi r25, 0xA0",  // 0x80, 0x90, 0x98: a byte received
-                "brcs 20f",
-                "breq 41f",       // STOP / repeated START
-                "cpi r25, 0xB8",
-                "breq 30f",
-                "cpi r25, 0xC0",  // the read's NACK
-                "breq 50f",
-                "cpi r25, 0xC8",
-                "breq 50f",
-                "rjmp 90f",
-                "5:",
-                "cpi r25, 0x60",
-                "brne 91f",
-                "lds r24, {ready}",
-                "tst r24",
-                "brne 60f",
-                // Branches reach 64 words: the far blocks through a jump.
-                "91:",
-                "rjmp 90f",
-                "41:",
-                "rjmp 40f",
-                // A byte sent (0xB8), or own address + R with the read ready.
+                // Dispatch on the status bits (skips, no flags).
+                "sbrc r25, 6",
+                "rjmp 60f",       // 0x60–0x78, 0xC0, 0xC8
+                "sbrc r25, 5",
+                "rjmp 30f",       // 0xA0–0xB8
+                "sbrs r25, 7",
+                "rjmp 20f",       // 0x00: bus error
+                "sbrc r25, 3",
+                "rjmp 90f",       // 0x88, 0x98: a byte NACKed
+                // 0x80, 0x90: a byte received.
+                $crate::__twi_enter!(body_rx),
                 "30:",
-                $crate::__twi_call!(body_sent, [$($sent),*]),
-                // The read's NACK.
-                "50:",
-                $crate::__twi_call!(body_done, [$($done),*]),
-                // A byte received.
+                "sbrs r25, 3",
+                "rjmp 90f",       // 0xA0 (STOP / repeated START), 0xB0
+                "sbrc r25, 4",
+                "rjmp 35f",       // 0xB8: a byte sent
+                // 0xA8: own address + R; with the read ready, as 0xB8.
+                "lds r24, {ready}",
+                "sbrs r24, 0",
+                "rjmp 90f",
+                "35:",
+                $crate::__twi_enter!(body_sent),
+                // Bus error: TWSTO too, which in slave mode returns the TWI to the unaddressed
+                // state (ATmega328P datasheet, TWCR), a few cycles after the release.
                 "20:",
-                $crate::__twi_call!(body_rx, [$($rx),*]),
-                // Own address + W while the speculative read is ready (nothing served).
+                "ldi r24, 0xD5",  // TWINT | TWEA | TWSTO | TWEN | TWIE
+                "sts 0xBC, r24",
+                "rjmp 90f",
                 "60:",
-                $crate::__twi_call!(body_start, [$($start),*]),
-                // STOP / repeated START, with PINC (SDA for the repeated-START guess) in r24:
-                // sampled after the SCL release (see the module docs).
-                "40:",
-                "in r24, 0x06",
-                $crate::__twi_call!(body_stop, [$($stop),*]),
-                // Every other status: the general body, with the status in r24.
+                "sbrs r25, 7",
+                "rjmp 70f",       // 0x60–0x78
+                // 0xC0, 0xC8 (the read's end), and every status the paths above do not take:
+                // the `extern "C"` body, with the status and PINC (SDA, for the repeated-START
+                // guess after 0xA0: sampled after the SCL release, see the module docs) as its
+                // arguments. SREG to GPIOR1 first (the pushes' `clr r1` changes it), then
+                // every register the C ABI lets a function change (r24 and r25 are in GPIOR0
+                // and GPIOR2).
                 "90:",
+                "in r24, 0x3f",
+                "out 0x2a, r24",
+                "push r0\npush r1\npush r18\npush r19\npush r20\npush r21\npush r22\npush r23",
+                "push r26\npush r27\npush r30\npush r31\nclr r1",
                 "mov r24, r25",
-                $crate::__twi_call!(body, [r0, r1, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31]),
+                "in r22, 0x06",
+                "call {body}",
+                "pop r31\npop r30\npop r27\npop r26\npop r23\npop r22\npop r21\npop r20",
+                "pop r19\npop r18\npop r1\npop r0",
+                "in r25, 0x2b",
+                "in r24, 0x2a",
+                "out 0x3f, r24",
+                "in r24, 0x1e",
+                "reti",
+                // 0x60, own address + W: with the read ready, noted here (TWI_READY = 2) and
+                // passed to the handler with the next event (no body of its own).
+                "70:",
+                "ldi r24, 0x60",
+                "cpse r25, r24",
+                "rjmp 90b",       // 0x68, 0x70, 0x78
+                "lds r24, {ready}",
+                "sbrs r24, 0",
+                "rjmp 90b",
+                "ldi r24, 2",
+                "sts {ready}, r24",
+                "in r25, 0x2b",
+                "in r24, 0x1e",
+                "reti",
                 rx = sym $crate::twi::TWI_RX,
                 tx = sym $crate::twi::TWI_TX,
                 body = sym __twi_slave_body,
                 body_rx = sym __twi_slave_body_rx,
                 body_sent = sym __twi_slave_body_sent,
-                body_start = sym __twi_slave_body_start,
-                body_stop = sym __twi_slave_body_stop,
-                body_done = sym __twi_slave_body_done,
                 ready = sym $crate::twi::TWI_READY,
             )
         }
 
-        extern "C" fn __twi_slave_body(status: u8) {
-            $handler($crate::twi::event_general(status))
+        extern "C" fn __twi_slave_body(status: u8, pins: u8) {
+            if status >= 0xC0 {
+                // 0xC0, 0xC8 (no status above them reaches a slave)
+                $handler($crate::twi::Event::ReadDone)
+            } else {
+                if $crate::twi::take_write_started() {
+                    $handler($crate::twi::Event::StartWriteReady);
+                }
+                $handler(if status == 0xA0 {
+                    $crate::twi::event_stop(pins)
+                } else {
+                    $crate::twi::event_general(status)
+                })
+            }
         }
 
-        extern "C" fn __twi_slave_body_stop(pins: u8) {
-            $handler($crate::twi::event_stop(pins))
-        }
-
-        extern "C" fn __twi_slave_body_done() {
-            $handler($crate::twi::Event::ReadDone)
-        }
-
-        extern "C" fn __twi_slave_body_rx() {
+        extern "avr-interrupt" fn __twi_slave_body_rx() {
+            if $crate::twi::take_write_started() {
+                $handler($crate::twi::Event::StartWriteReady);
+            }
             $handler($crate::twi::Event::Received($crate::twi::rx()))
         }
 
-        extern "C" fn __twi_slave_body_sent() {
+        extern "avr-interrupt" fn __twi_slave_body_sent() {
             $handler($crate::twi::Event::Sent)
         }
-
-        extern "C" fn __twi_slave_body_start() {
-            $handler($crate::twi::Event::StartWriteReady)
-        }
     };
 }
 
-/// One body's call: its save list pushed (r1 cleared after the pushes when listed, since C
-/// code reads it as zero), the call of the `$body` operand, the list popped, then the exit
-/// (r25, SREG and r24 back from GPIOR2, GPIOR1 and GPIOR0, and RETI: a copy per body, since a
-/// jump to a shared one costs 2 cycles). For [`twi_slave_interrupt!`].
+/// The front end's entry into an `extern "avr-interrupt"` body: r25 and r24 back from GPIOR2
+/// and GPIOR0 (SREG was not changed), so the registers are the interrupted code's, which the
+/// body's prologue saves as it needs; then a jump to the `$body` operand, whose epilogue ends
+/// with `reti`. For [`twi_slave_interrupt!`].
 #[doc(hidden)]
 #[macro_export]
-macro_rules! __twi_call {
-    ($body:ident, [$($r:ident),*]) => {
+macro_rules! __twi_enter {
+    ($body:ident) => {
         concat!(
-            $crate::__twi_save!(@ [] [] $($r),*),
-            "call {", stringify!($body), "}\n",
-            $crate::__twi_restore!([] $($r),*),
-            "in r25, 0x2b\nin r24, 0x2a\nout 0x3f, r24\nin r24, 0x1e\nreti\n"
+            "in r25, 0x2b\nin r24, 0x1e\njmp {",
+            stringify!($body),
+            "}\n"
         )
-    };
-}
-
-/// The pushes of a save list, in order, then `clr r1` if r1 is among them. For
-/// [`twi_slave_interrupt!`].
-#[doc(hidden)]
-#[macro_export]
-macro_rules! __twi_save {
-    (@ [$($push:tt)*] [$($clr:tt)*]) => {
-        concat!($($push)* $($clr)*)
-    };
-    (@ [$($push:tt)*] [$($clr:tt)*] r1 $(, $rest:ident)*) => {
-        $crate::__twi_save!(@ [$($push)* "push r1\n",] ["clr r1\n",] $($rest),*)
-    };
-    (@ [$($push:tt)*] [$($clr:tt)*] $r:ident $(, $rest:ident)*) => {
-        $crate::__twi_save!(@ [$($push)* "push ", stringify!($r), "\n",] [$($clr)*] $($rest),*)
-    };
-}
-
-/// The pops of a save list, in reverse order. For [`twi_slave_interrupt!`].
-#[doc(hidden)]
-#[macro_export]
-macro_rules! __twi_restore {
-    ([$($done:ident)*]) => {
-        concat!($("pop ", stringify!($done), "\n",)*)
-    };
-    ([$($done:ident)*] $first:ident $(, $rest:ident)*) => {
-        $crate::__twi_restore!([$first $($done)*] $($rest),*)
     };
 }

@@ -17,6 +17,7 @@
 #![no_main]
 #![feature(asm_experimental_arch)]
 #![feature(optimize_attribute)]
+#![feature(abi_avr_interrupt)]
 
 use hull_atmega328p::board::{self, Board};
 use hull_atmega328p::clock::Clock;
@@ -63,7 +64,8 @@ struct Bus {
 
 impl Bus {
     /// Opens the speculative read and prepares its first byte. One copy, called (flash): the
-    /// interrupt body that uses it saves every register anyway.
+    /// interrupt body that uses it (the driver's `extern "C"` one) has every call-clobbered
+    /// register saved anyway.
     #[inline(never)]
     fn speculate(&mut self) {
         self.target.start(Direction::Read);
@@ -99,9 +101,9 @@ fn on_twi(ev: Event) {
         }
         Event::StartWriteReady => {
             // The speculative read is open and has served nothing (that is what the ready flag
-            // says): the target turns it into the write in a few stores, no call. It returns
-            // false only if that were not so; the write is then not received.
-            twi::set_read_ready(false);
+            // says; the driver has cleared it): the target turns it into the write in a few
+            // stores, no call. It returns false only if that were not so; the write is then
+            // not received.
             let _ = t.start_write_unserved();
         }
         Event::Received(b) => {
@@ -124,15 +126,16 @@ fn on_twi(ev: Event) {
             // 0xB8, or the address of the speculative read (its start is done already). `tx` is
             // the byte being sent, the last `peek_read`: no second lookup, and no call.
             twi::set_read_ready(false);
-            twi::set_tx(t.advance_read_sent(twi::tx()));
+            // The byte being sent matters only to the PEC (`ext`).
+            let sent = if cfg!(feature = "ext") { twi::tx() } else { 0 };
+            twi::set_tx(t.advance_read_sent(sent));
         }
         // Repeated START: the target closes the write and opens the read, as one combined
         // transaction (its PEC covers the write).
         Event::Stop { repeated: true } => bus.speculate(),
         Event::ReadDone => {
             // At a read's end the next (speculative) read is the same query's, and no write
-            // closes, so there is no E-stop to apply. This arm calls no function (its body
-            // saves only the registers it uses).
+            // closes, so there is no E-stop to apply.
             if let Some(first) = t.reopen_read() {
                 twi::set_read_ready(true);
                 twi::set_tx(first);
@@ -158,31 +161,7 @@ fn on_twi(ev: Event) {
     }
 }
 
-// The call-clobbered registers the per-byte bodies use, as the compiler allocated them for
-// `on_twi` (the front end saves only these; the harness checks the lists against the
-// disassembly of each build).
-#[cfg(not(feature = "ext"))]
-hull_atmega328p::twi_slave_interrupt!(
-    on_twi,
-    saves {
-        start_write: [r1],
-        received: [r1, r18, r26, r27],
-        sent: [r1, r26, r27],
-        read_done: [r1, r26, r27, r30, r31],
-        stop: [r1, r18, r19, r20, r21, r26, r27, r30, r31],
-    }
-);
-#[cfg(feature = "ext")]
-hull_atmega328p::twi_slave_interrupt!(
-    on_twi,
-    saves {
-        start_write: [r1],
-        received: [r1, r18, r19, r20, r26, r27],
-        sent: [r1, r18, r19, r20, r26, r27],
-        read_done: [r1, r18, r26, r27, r30, r31],
-        stop: [r1, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31],
-    }
-);
+hull_atmega328p::twi_slave_interrupt!(on_twi);
 
 /// Main-loop passes started (wrapping). The emulation harness waits on it; one byte of RAM.
 #[no_mangle]
