@@ -11,9 +11,10 @@
 # emulation suite must still pass, and a report that cannot run still fails). Default: 1.
 # AVR_BUDGET_ALLOW=isr,... (read by the report) lets the v1 build exceed those budgets only.
 # The `ext` build is gated too (AVR_EXT_BUDGET_GATE, default AVR_BUDGET_GATE's) on every budget
-# but those in AVR_EXT_BUDGET_ALLOW (default: flash, ram, isr, b2b-isr, b2b-stretch, the v1
-# build's budgets it does not meet; empty: all): it must fit the chip, stop within the E-stop
-# budget, refuse no write of an eight-write burst, and keep the spaced-traffic stretch.
+# but those in AVR_EXT_BUDGET_ALLOW (default: flash, ram, isr, b2b-isr, the v1 build's
+# budgets it does not meet; empty: all): it must fit the chip, stop within the E-stop budget,
+# refuse no write of an eight-write burst, and keep the stretch on spaced and on back-to-back
+# traffic.
 #
 # Needs: nightly with rust-src (pinned by examples/atmega328p/rust-toolchain.toml), gcc-avr,
 # avr-libc, binutils-avr (linker); for the harness: libclang-dev libelf-dev zlib1g-dev
@@ -60,7 +61,7 @@ if [ "$what" = all ] || [ "$what" = report ]; then
     elf_gate=$gate gate_var=AVR_BUDGET_GATE ext_arg=() allow=${AVR_BUDGET_ALLOW:-}
     if [ "$elf" = "$HULL_EXT_ELF" ]; then
       elf_gate=${AVR_EXT_BUDGET_GATE:-$gate} gate_var=AVR_EXT_BUDGET_GATE ext_arg=(--ext)
-      allow=${AVR_EXT_BUDGET_ALLOW-flash,ram,isr,b2b-isr,b2b-stretch}
+      allow=${AVR_EXT_BUDGET_ALLOW-flash,ram,isr,b2b-isr}
     fi
     AVR_BUDGET_ALLOW=$allow "$harness/target/release/report" "${ext_arg[@]}" "$elf" || rc=$?
     if [ "$rc" = 1 ] && [ "$elf_gate" = 0 ]; then

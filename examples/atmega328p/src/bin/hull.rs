@@ -79,13 +79,6 @@ impl Bus {
         // The read was just opened: its first byte, inline.
         twi::set_tx(self.target.peek_first());
     }
-
-    #[inline(always)]
-    fn quiet(&self) -> bool {
-        // `|` of the two, not `||`: one test instead of materialising each bool (this runs
-        // with interrupts off, before the flip).
-        twi::read_ready() | self.target.is_idle()
-    }
 }
 
 /// The TWI handler: SCL is already released (see `twi`).
@@ -322,12 +315,26 @@ fn publish(ctl: &mut Controller<Fixed<Board328>>) -> bool {
     // section while no read is open.
     stage(&r);
     let done = TARGET.with(|bus| {
-        if !bus.quiet() {
+        // The shortest switch (this runs with interrupts off): the ready flag read once, for
+        // the test and for the first byte. `go` passes through an empty asm block, which hides
+        // from the optimiser that it follows from `ready`; otherwise the flip is copied into
+        // both cases (flash) and the test computes both flags apart.
+        let ready = twi::read_ready();
+        let mut go = (ready || bus.target.is_idle()) as u8;
+        // SAFETY: an empty asm block that only hides `go`'s origin from the optimiser.
+        unsafe {
+            core::arch::asm!(
+                "/* {0} */",
+                inout(reg) go,
+                options(pure, nomem, nostack, preserves_flags)
+            );
+        }
+        if go == 0 {
             return false;
         }
         bus.target.flip();
         // The speculative read has served nothing: its first byte, inline.
-        if twi::read_ready() {
+        if ready {
             twi::set_tx(bus.target.peek_first());
         }
         true
