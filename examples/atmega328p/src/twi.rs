@@ -267,6 +267,11 @@ pub fn data() -> u8 {
 ///
 /// No register is saved from a list kept by hand; each status group's body is entered under a
 /// contract the compiler keeps (see the module docs, "Register saves").
+///
+/// The invoking crate needs `#![feature(abi_avr_interrupt)]` (nightly): the byte bodies are
+/// `extern "avr-interrupt"` functions. Keep the `Received` and `Sent` arms of the handler free
+/// of function calls: a call makes their bodies save every call-clobbered register (still
+/// correct, but about 40 cycles more).
 #[macro_export]
 macro_rules! twi_slave_interrupt {
     ($handler:path) => {
