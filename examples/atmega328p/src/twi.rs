@@ -1,18 +1,18 @@
 //! An interrupt-driven TWI (I2C) slave for the ATmega328P that releases SCL under 2 µs
-//! (19 cycles, interrupt response included) after each bus event.
+//! (18 cycles, interrupt response included) after each bus event.
 //!
 //! The TWI holds SCL low from the moment it sets TWINT until software clears it, so every
 //! cycle between the two is clock stretching (which the Raspberry Pi's I2C block mishandles).
 //! This driver splits the interrupt in two:
 //!
 //! 1. **Front end** (`__vector_24`, naked asm): keeps r24 and r25 in GPIOR0 and GPIOR2 (one
-//!    cycle each way, where a push and a pop take four), reads TWSR and the received byte,
-//!    loads the byte to transmit — *prepared in advance* by the handler — into TWDR and writes
-//!    TWCR to release SCL: 13 cycles from vector entry, 19 from TWINT (the vector's `rjmp`
-//!    and the interrupt response included), whatever the state. It then dispatches on the
-//!    status with skip instructions, which change no SREG flag. **The driver owns GPIOR0,
-//!    GPIOR1 and GPIOR2** from [`init`] on; nothing else may use them then (before it, the
-//!    board's boot code keeps the bootloader's reset flags in GPIOR0:
+//!    cycle each way, where a push and a pop take four), reads TWSR and the received byte
+//!    (into GPIOR1), loads the byte to transmit — *prepared in advance* by the handler — into
+//!    TWDR and writes TWCR to release SCL: 12 cycles from vector entry, 18 from TWINT (the
+//!    vector's `rjmp` and the interrupt response included), whatever the state. It then
+//!    dispatches on the status with skip instructions, which change no SREG flag. **The
+//!    driver owns GPIOR0, GPIOR1 and GPIOR2** from [`init`] on; nothing else may use them
+//!    then (before it, the board's boot code keeps the bootloader's reset flags in GPIOR0:
 //!    `board::__hull_boot_flags`).
 //! 2. **Handler** (your `fn(Event)`): runs with SCL already released and interrupts still off.
 //!    It consumes the [`Event`] and calls [`set_tx`] with the byte the next read request will
@@ -33,8 +33,8 @@
 //!   back and jumps to the body, whose compiler-written prologue saves SREG and every register
 //!   the body uses (all call-clobbered ones if it calls a function), and whose epilogue
 //!   restores them and returns with `reti`;
-//! - the rest is an `extern "C"` function, called with SREG in GPIOR1 and every register the C
-//!   ABI lets a function change (r0, r1, r18–r23, r26, r27, r30, r31) pushed, r1 cleared.
+//! - the rest is an `extern "C"` function, called with SREG and every register the C ABI lets
+//!   a function change (r0, r1, r18–r23, r26, r27, r30, r31) pushed, r1 cleared.
 //!
 //! The simavr harness checks both sides on the disassembly of every build
 //! (`simavr-harness/src/saves.rs`), and at run time that every interrupt gives back every
@@ -62,9 +62,10 @@
 //!
 //! ACKs (TWEA = 1) but for a data byte the handler refuses with [`nack_next`]; no general call.
 //! Registers the front end uses before it releases SCL: r24, r25 (kept in GPIOR0 and GPIOR2,
-//! not on the stack). The dispatch needs TWPS = 0 (TWSR's low bits read 0), which [`init`]
-//! sets. A bus error (0x00) is released like every status, then the TWI reset with TWSTO a few
-//! cycles later (in slave mode, TWSTO returns it to the unaddressed state).
+//! not on the stack); the byte received goes to GPIOR1. The dispatch needs TWPS = 0 (TWSR's
+//! low bits read 0), which [`init`] sets. A bus error (0x00) is released like every status,
+//! then the TWI reset with TWSTO a few cycles later (in slave mode, TWSTO returns it to the
+//! unaddressed state).
 
 use core::ptr::{read_volatile, write_volatile};
 
@@ -84,14 +85,12 @@ const TWAR: *mut u8 = 0xBA as *mut u8;
 const TWDR: *mut u8 = 0xBB as *mut u8;
 const TWCR: *mut u8 = 0xBC as *mut u8;
 const SDA_MASK: u8 = 1 << 4; // PC4
+const GPIOR1: *const u8 = 0x4A as *const u8;
 
 /// Shared with the asm front end (plain bytes: single-byte accesses are atomic on AVR).
 #[doc(hidden)]
 #[no_mangle]
 pub static mut TWI_TX: u8 = 0;
-#[doc(hidden)]
-#[no_mangle]
-pub static mut TWI_RX: u8 = 0;
 /// 0: no read ready; 1: the read is ready ([`set_read_ready`]); 2: own address + W came on
 /// the ready read, and the handler has not been told yet ([`Event::StartWriteReady`]).
 #[doc(hidden)]
@@ -178,12 +177,12 @@ pub fn set_tx(b: u8) {
     unsafe { write_volatile(core::ptr::addr_of_mut!(TWI_TX), b) }
 }
 
-/// The byte the front end received (TWDR when the interrupt began). Only meaningful inside
-/// the handler.
+/// The byte the front end received (TWDR when the interrupt began, kept in GPIOR1). Only
+/// meaningful inside the handler.
 #[inline(always)]
 pub fn rx() -> u8 {
-    // SAFETY: a byte load of a static written by the front end of this same interrupt.
-    unsafe { read_volatile(core::ptr::addr_of!(TWI_RX)) }
+    // SAFETY: GPIOR1, which the front end of this same interrupt wrote.
+    unsafe { read_volatile(GPIOR1) }
 }
 
 /// True once after the front end noted own address + W on a ready read (TWI_READY = 2, see
@@ -270,8 +269,9 @@ pub fn data() -> u8 {
 ///
 /// The invoking crate needs `#![feature(abi_avr_interrupt)]` (nightly): the byte bodies are
 /// `extern "avr-interrupt"` functions. Keep the `Received` and `Sent` arms of the handler free
-/// of function calls: a call makes their bodies save every call-clobbered register (still
-/// correct, but about 40 cycles more).
+/// of function calls: a call makes their bodies save every call-clobbered register, 14 in
+/// all, where the byte-received body of `src/bin/hull.rs` saves 7 (still correct, at 4 cycles a
+/// register).
 #[macro_export]
 macro_rules! twi_slave_interrupt {
     ($handler:path) => {
@@ -280,83 +280,82 @@ macro_rules! twi_slave_interrupt {
         pub unsafe extern "C" fn __vector_24() {
             core::arch::naked_asm!(
                 // r24 and r25 kept in GPIOR0 and GPIOR2 (1 cycle each way, a push and a pop
-                // cost 4). Up to the dispatch's end no instruction changes SREG.
+                // cost 4), the byte received in GPIOR1. Up to the dispatch's end no
+                // instruction changes SREG.
                 "out 0x1e, r24",
                 "out 0x2b, r25",
-                "lds r25, 0xB9",  // TWSR (TWPS = 0: its low three bits read 0)
-                "lds r24, 0xBB",  // TWDR: the byte received, if any
-                "sts {rx}, r24",
-                "lds r24, {tx}",  // the byte to transmit, prepared in advance
-                "sts 0xBB, r24",
-                "ldi r24, 0xC5",  // TWINT | TWEA | TWEN | TWIE
-                "sts 0xBC, r24",  // release SCL
+                "lds r24, 0xB9",  // TWSR (TWPS = 0: its low three bits read 0)
+                "lds r25, 0xBB",  // TWDR: the byte received, if any
+                "out 0x2a, r25",
+                "lds r25, {tx}",  // the byte to transmit, prepared in advance
+                "sts 0xBB, r25",
+                "ldi r25, 0xC5",  // TWINT | TWEA | TWEN | TWIE
+                "sts 0xBC, r25",  // release SCL
                 // Dispatch on the status bits (skips, no flags).
-                "sbrc r25, 6",
+                "sbrc r24, 6",
                 "rjmp 60f",       // 0x60–0x78, 0xC0, 0xC8
-                "sbrc r25, 5",
+                "sbrc r24, 5",
                 "rjmp 30f",       // 0xA0–0xB8
-                "sbrs r25, 7",
+                "sbrs r24, 7",
                 "rjmp 20f",       // 0x00: bus error
-                "sbrc r25, 3",
+                "sbrc r24, 3",
                 "rjmp 90f",       // 0x88, 0x98: a byte NACKed
                 // 0x80, 0x90: a byte received.
                 $crate::__twi_enter!(body_rx),
                 "30:",
-                "sbrs r25, 3",
+                "sbrs r24, 3",
                 "rjmp 90f",       // 0xA0 (STOP / repeated START), 0xB0
-                "sbrc r25, 4",
+                "sbrc r24, 4",
                 "rjmp 35f",       // 0xB8: a byte sent
                 // 0xA8: own address + R; with the read ready, as 0xB8.
-                "lds r24, {ready}",
-                "sbrs r24, 0",
+                "lds r25, {ready}",
+                "sbrs r25, 0",
                 "rjmp 90f",
                 "35:",
                 $crate::__twi_enter!(body_sent),
                 // Bus error: TWSTO too, which in slave mode returns the TWI to the unaddressed
                 // state (ATmega328P datasheet, TWCR), a few cycles after the release.
                 "20:",
-                "ldi r24, 0xD5",  // TWINT | TWEA | TWSTO | TWEN | TWIE
-                "sts 0xBC, r24",
+                "ldi r25, 0xD5",  // TWINT | TWEA | TWSTO | TWEN | TWIE
+                "sts 0xBC, r25",
                 "rjmp 90f",
                 "60:",
-                "sbrs r25, 7",
+                "sbrs r24, 7",
                 "rjmp 70f",       // 0x60–0x78
                 // 0xC0, 0xC8 (the read's end), and every status the paths above do not take:
-                // the `extern "C"` body, with the status and PINC (SDA, for the repeated-START
-                // guess after 0xA0: sampled after the SCL release, see the module docs) as its
-                // arguments. SREG to GPIOR1 first (the pushes' `clr r1` changes it), then
-                // every register the C ABI lets a function change (r24 and r25 are in GPIOR0
-                // and GPIOR2).
+                // the `extern "C"` body, with the status (in r24 already) and PINC (SDA, for
+                // the repeated-START guess after 0xA0: sampled after the SCL release, see the
+                // module docs) as its arguments. SREG on the stack first (the pushes' `clr r1`
+                // changes it), then every register the C ABI lets a function change (r24 and
+                // r25 are in GPIOR0 and GPIOR2).
                 "90:",
-                "in r24, 0x3f",
-                "out 0x2a, r24",
+                "in r25, 0x3f",
+                "push r25",
                 "push r0\npush r1\npush r18\npush r19\npush r20\npush r21\npush r22\npush r23",
                 "push r26\npush r27\npush r30\npush r31\nclr r1",
-                "mov r24, r25",
                 "in r22, 0x06",
                 "call {body}",
                 "pop r31\npop r30\npop r27\npop r26\npop r23\npop r22\npop r21\npop r20",
                 "pop r19\npop r18\npop r1\npop r0",
+                "pop r25",
+                "out 0x3f, r25",
                 "in r25, 0x2b",
-                "in r24, 0x2a",
-                "out 0x3f, r24",
                 "in r24, 0x1e",
                 "reti",
                 // 0x60, own address + W: with the read ready, noted here (TWI_READY = 2) and
                 // passed to the handler with the next event (no body of its own).
                 "70:",
-                "ldi r24, 0x60",
-                "cpse r25, r24",
+                "ldi r25, 0x60",
+                "cpse r24, r25",
                 "rjmp 90b",       // 0x68, 0x70, 0x78
-                "lds r24, {ready}",
-                "sbrs r24, 0",
+                "lds r25, {ready}",
+                "sbrs r25, 0",
                 "rjmp 90b",
-                "ldi r24, 2",
-                "sts {ready}, r24",
+                "ldi r25, 2",
+                "sts {ready}, r25",
                 "in r25, 0x2b",
                 "in r24, 0x1e",
                 "reti",
-                rx = sym $crate::twi::TWI_RX,
                 tx = sym $crate::twi::TWI_TX,
                 body = sym __twi_slave_body,
                 body_rx = sym __twi_slave_body_rx,

@@ -9,9 +9,9 @@
 //!   jump, so the body's compiler-written prologue finds the interrupted code's registers and
 //!   SREG. The body must save SREG and every register it and whatever it calls may change
 //!   (all it names, and the call-clobbered ones its callees name), and end in `reti`.
-//! - **call** of an `extern "C"` body: SREG copied to GPIOR1 first, then every register the C
-//!   ABI lets a function change pushed (r24 and r25 aside) and r1 cleared, whatever the body
-//!   uses.
+//! - **call** of an `extern "C"` body: SREG pushed first, then every register the C ABI lets
+//!   a function change (r24 and r25 aside), and r1 cleared, whatever the body uses; after it,
+//!   the pops, SREG, r25 and r24 back, and `reti`.
 //!
 //! Neither contract depends on how the compiler allocated the bodies' registers; the check
 //! confirms the front end keeps its side and the compiler its own. Conservative: a register
@@ -28,10 +28,9 @@ pub const CALL_CLOBBERED: [u8; 14] = [0, 1, 18, 19, 20, 21, 22, 23, 24, 25, 26, 
 /// The front end keeps these itself (GPIOR0, GPIOR2), for every status.
 pub const KEPT: [u8; 2] = [24, 25];
 
-/// I/O addresses: SREG, GPIOR0 (r24), GPIOR1 (SREG on the call path), GPIOR2 (r25).
+/// I/O addresses: SREG, GPIOR0 (r24), GPIOR2 (r25).
 const SREG: &str = "0x3f";
 const GPIOR0: &str = "0x1e";
-const GPIOR1: &str = "0x2a";
 const GPIOR2: &str = "0x2b";
 
 struct Insn {
@@ -73,10 +72,11 @@ pub struct BodySaves {
     pub saved: BTreeSet<u8>,
     /// r1 cleared after it was pushed.
     pub r1_cleared: bool,
-    /// SREG saved before anything changed it (the body's prologue, or GPIOR1 on the call path).
+    /// SREG saved before anything changed it (the body's prologue, or the front end's first push
+    /// on the call path).
     pub sreg_saved: bool,
-    /// Jump: r24 and r25 given back from GPIOR0 and GPIOR2 just before the jump. Call: r25,
-    /// SREG and r24 given back after the pops, then `reti`.
+    /// Jump: r24 and r25 given back from GPIOR0 and GPIOR2 just before the jump. Call: SREG,
+    /// r25 and r24 given back after the pops, then `reti`.
     pub handed_back: bool,
     /// Jump: every exit of the body is `reti` (none is `ret`).
     pub returns_reti: bool,
@@ -114,8 +114,8 @@ impl BodySaves {
 }
 
 /// What the front end itself does wrong, if anything: it may change only r24 and r25 (kept in
-/// GPIOR0 and GPIOR2) and no SREG flag, but on the call path between SREG's copy to GPIOR1 and
-/// its return, where it pushes what it changes.
+/// GPIOR0 and GPIOR2) and no SREG flag, but on the call path between SREG's copy and its
+/// return, where it pushes what it changes.
 pub fn front_end_faults(elf: &Path, vector: &str) -> Result<Vec<String>, String> {
     let funcs = disassemble(elf)?;
     let front = find(&funcs, vector)?;
@@ -397,7 +397,8 @@ pub fn check(elf: &Path, vector: &str) -> Result<Vec<BodySaves>, String> {
                 used,
             });
         } else {
-            // The call path, back to SREG's copy: the pushes, r1 cleared after them.
+            // The call path, back to SREG's copy: the pushes, r1 cleared after them, SREG
+            // read and pushed first.
             let mut saved = BTreeSet::new();
             let (mut r1_cleared, mut sreg_saved) = (false, false);
             for (j, i) in before.iter().enumerate() {
@@ -405,35 +406,36 @@ pub fn check(elf: &Path, vector: &str) -> Result<Vec<BodySaves>, String> {
                 match i.op.as_str() {
                     "push" => saved.extend(regs_of(i)),
                     "eor" | "clr" if a == "r1,r1" || a == "r1" => r1_cleared = true,
-                    "out" if a == format!("{GPIOR1},r24") => {
-                        sreg_saved = before
-                            .get(j + 1)
-                            .is_some_and(|p| p.op == "in" && p.a() == format!("r24,{SREG}"));
+                    "in" if a.ends_with(&format!(",{SREG}")) => {
+                        // the instruction after it, in program order: the push of that register
+                        sreg_saved = j > 0
+                            && before[j - 1].op == "push"
+                            && regs_of(before[j - 1]) == regs_of(i);
                         break;
                     }
                     _ => {}
                 }
             }
-            // After the call: the pops, then r25, SREG and r24 back, then `reti`.
-            let after: Vec<String> = insns[k + 1..]
+            // After the call: the pops (SREG's register last), SREG back, then r25 and r24,
+            // then `reti`.
+            let pops: Vec<&Insn> = insns[k + 1..]
                 .iter()
-                .skip_while(|i| i.op == "pop")
-                .take(5)
+                .take_while(|i| i.op == "pop")
+                .collect();
+            let after: Vec<String> = insns[k + 1 + pops.len()..]
+                .iter()
+                .take(4)
                 .map(|i| format!("{} {}", i.op, i.a()))
                 .collect();
+            let sreg_reg = pops.last().map(|p| p.a()).unwrap_or_default();
             let handed_back = after
                 == [
+                    format!("out {SREG},{sreg_reg}"),
                     format!("in r25,{GPIOR2}"),
-                    format!("in r24,{GPIOR1}"),
-                    format!("out {SREG},r24"),
                     format!("in r24,{GPIOR0}"),
                     "reti ".to_string(),
                 ];
-            let popped: BTreeSet<u8> = insns[k + 1..]
-                .iter()
-                .take_while(|i| i.op == "pop")
-                .flat_map(regs_of)
-                .collect();
+            let popped: BTreeSet<u8> = pops.iter().copied().flat_map(regs_of).collect();
             out.push(BodySaves {
                 body: body.name.clone(),
                 entry: Entry::Call,
