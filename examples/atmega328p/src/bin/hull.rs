@@ -17,6 +17,7 @@
 #![no_main]
 #![feature(asm_experimental_arch)]
 #![feature(optimize_attribute)]
+#![feature(abi_avr_interrupt)]
 
 use hull_atmega328p::board::{self, Board};
 use hull_atmega328p::clock::Clock;
@@ -64,7 +65,8 @@ struct Bus {
 
 impl Bus {
     /// Opens the speculative read and prepares its first byte. One copy, called (flash): the
-    /// interrupt body that uses it saves every register anyway.
+    /// interrupt body that uses it (the driver's `extern "C"` one) has every call-clobbered
+    /// register saved anyway.
     #[inline(never)]
     fn speculate(&mut self) {
         self.target.start(Direction::Read);
@@ -77,13 +79,6 @@ impl Bus {
         twi::set_read_ready(true);
         // The read was just opened: its first byte, inline.
         twi::set_tx(self.target.peek_first());
-    }
-
-    #[inline(always)]
-    fn quiet(&self) -> bool {
-        // `|` of the two, not `||`: one test instead of materialising each bool (this runs
-        // with interrupts off, before the flip).
-        twi::read_ready() | self.target.is_idle()
     }
 }
 
@@ -100,9 +95,9 @@ fn on_twi(ev: Event) {
         }
         Event::StartWriteReady => {
             // The speculative read is open and has served nothing (that is what the ready flag
-            // says): the target turns it into the write in a few stores, no call. It returns
-            // false only if that were not so; the write is then not received.
-            twi::set_read_ready(false);
+            // says; the driver has cleared it): the target turns it into the write in a few
+            // stores, no call. It returns false only if that were not so; the write is then
+            // not received.
             let _ = t.start_write_unserved();
         }
         Event::Received(b) => {
@@ -125,15 +120,16 @@ fn on_twi(ev: Event) {
             // 0xB8, or the address of the speculative read (its start is done already). `tx` is
             // the byte being sent, the last `peek_read`: no second lookup, and no call.
             twi::set_read_ready(false);
-            twi::set_tx(t.advance_read_sent(twi::tx()));
+            // The byte being sent matters only to the PEC (`ext`).
+            let sent = if cfg!(feature = "ext") { twi::tx() } else { 0 };
+            twi::set_tx(t.advance_read_sent(sent));
         }
         // Repeated START: the target closes the write and opens the read, as one combined
         // transaction (its PEC covers the write).
         Event::Stop { repeated: true } => bus.speculate(),
         Event::ReadDone => {
             // At a read's end the next (speculative) read is the same query's, and no write
-            // closes, so there is no E-stop to apply. This arm calls no function (its body
-            // saves only the registers it uses).
+            // closes, so there is no E-stop to apply.
             if let Some(first) = t.reopen_read() {
                 twi::set_read_ready(true);
                 twi::set_tx(first);
@@ -159,31 +155,7 @@ fn on_twi(ev: Event) {
     }
 }
 
-// The call-clobbered registers the per-byte bodies use, as the compiler allocated them for
-// `on_twi` (the front end saves only these; the harness checks the lists against the
-// disassembly of each build).
-#[cfg(not(feature = "ext"))]
-hull_atmega328p::twi_slave_interrupt!(
-    on_twi,
-    saves {
-        start_write: [r1],
-        received: [r1, r18, r26, r27],
-        sent: [r1, r26, r27],
-        read_done: [r1, r26, r27, r30, r31],
-        stop: [r1, r18, r19, r20, r21, r26, r27, r30, r31],
-    }
-);
-#[cfg(feature = "ext")]
-hull_atmega328p::twi_slave_interrupt!(
-    on_twi,
-    saves {
-        start_write: [r1],
-        received: [r1, r18, r19, r20, r26, r27],
-        sent: [r1, r18, r19, r20, r26, r27],
-        read_done: [r1, r18, r26, r27, r30, r31],
-        stop: [r1, r18, r19, r20, r21, r22, r23, r26, r27, r30, r31],
-    }
-);
+hull_atmega328p::twi_slave_interrupt!(on_twi);
 
 /// Main-loop passes started (wrapping). The emulation harness waits on it; one byte of RAM.
 #[no_mangle]
@@ -344,12 +316,26 @@ fn publish(ctl: &mut Controller<Fixed<Board328>>) -> bool {
     // section while no read is open.
     stage(&r);
     let done = TARGET.with(|bus| {
-        if !bus.quiet() {
+        // The shortest switch (this runs with interrupts off): the ready flag read once, for
+        // the test and for the first byte. `go` passes through an empty asm block, which hides
+        // from the optimiser that it follows from `ready`; otherwise the flip is copied into
+        // both cases (flash) and the test computes both flags apart.
+        let ready = twi::read_ready();
+        let mut go = (ready || bus.target.is_idle()) as u8;
+        // SAFETY: an empty asm block that only hides `go`'s origin from the optimiser.
+        unsafe {
+            core::arch::asm!(
+                "/* {0} */",
+                inout(reg) go,
+                options(pure, nomem, nostack, preserves_flags)
+            );
+        }
+        if go == 0 {
             return false;
         }
         bus.target.flip();
         // The speculative read has served nothing: its first byte, inline.
-        if twi::read_ready() {
+        if ready {
             twi::set_tx(bus.target.peek_first());
         }
         true
