@@ -293,18 +293,7 @@ fn estop_stops_everything_at_once_and_holds_until_resume_and_a_new_command() {
     rig.write(&[code::EMERGENCY_STOP, STOP]);
     // At once, not at the next tick.
     assert_all_motors_zero(&rig, "right after FF 00");
-    assert_switched_off(
-        &rig,
-        &[
-            Output::Laser,
-            Output::Ir,
-            Output::Cannon,
-            Output::FrontLight,
-            Output::RearLight,
-            Output::Relay,
-        ],
-        "right after FF 00",
-    );
+    assert_switched_off(&rig, &Output::ALL, "right after FF 00");
     let s = rig.status();
     assert_bits(
         s,
