@@ -4,7 +4,8 @@
 //! 1.1 KB of flash there) and no `u64` multiplication or division: every run-time division
 //! (the PWM duty, the battery average, [`div_round`]) goes through one shift-and-subtract
 //! routine, which keeps its remainder and quotient in one `u64` register pair (shifts,
-//! compares and subtractions only). No `u32` multiplication from the runtime library either
+//! compares and subtractions only), for as many quotient bits as the division needs (the
+//! duty's 8, the others' 32). No `u32` multiplication from the runtime library either
 //! (three routines, 84 B there): the duty's and the ADC conversion's go through one
 //! shift-and-add routine on AVR.
 //!
@@ -54,34 +55,40 @@ pub(crate) const fn div(n: u32, d: u32) -> u32 {
     }
 }
 
-/// `n / d` for 0 < `d` ≤ 2³¹, without [`div`]'s range check (for a caller whose divisor is in
-/// range by construction); `u32::MAX` when `d` is 0, as [`div`]. Never a panic: above 2³¹ the
-/// quotient is unspecified.
-#[inline]
-const fn quotient(n: u32, d: u32) -> u32 {
-    if cfg!(target_arch = "avr") {
-        // No panic for any `d` (wrapping arithmetic; u32::MAX for 0).
-        quotient_shift(n, d)
+/// `n / d` capped at 255, for 0 < `d` ≤ 2³¹; 255 when `d` is 0. Eight steps of
+/// [`shift_subtract`] where [`quotient_shift`]'s whole quotient takes 32 (the duty's; a motor
+/// tick works out four). The same code on every target, so that the host's tests test the
+/// AVR's. Never a panic: above 2³¹ the result is unspecified.
+#[inline(always)]
+const fn quotient_u8(n: u32, d: u32) -> u8 {
+    // ⌊n / 256⌋ ≥ d: the quotient is above 255. Otherwise n's high 24 bits are below d, as
+    // `shift_subtract`'s high half must be, and its low 8 bits are left for the 8 steps.
+    if n >> 8 >= d {
+        255
     } else {
-        match n.checked_div(d) {
-            Some(q) => q,
-            None => u32::MAX,
-        }
+        shift_subtract((n as u64) << 24, d, 8) as u8
     }
 }
 
-/// `n / d` for 0 < `d` ≤ 2³¹ by shift-and-subtract; never inlined, so a firmware holds one
-/// copy.
-#[inline(never)]
+/// `n / d` for 0 < `d` ≤ 2³¹ by shift-and-subtract: 32 steps of [`shift_subtract`].
+#[inline(always)]
 const fn quotient_shift(n: u32, d: u32) -> u32 {
-    // One 64-bit register pair: the remainder in the high half, n in the low half, where the
-    // quotient's bits shift in as n's shift out: a fixed one-bit shift per step (a shift by a
-    // variable amount is a loop on AVR). The remainder stays below d ≤ 2^31 before each
-    // shift, so nothing shifts out of the top. The remainder is compared and reduced as the
+    shift_subtract(n as u64, d, 32)
+}
+
+/// `steps` shift-and-subtract steps by `d` (0 < `d` ≤ 2³¹) of `x`, whose high half (the
+/// remainder so far) is below `d`: the low half then holds ⌊x / (d × 2^(32 − steps))⌋ in its
+/// low `steps` bits, below the bits of `x` not yet divided. Never inlined, so a firmware holds
+/// one copy for every division.
+#[inline(never)]
+const fn shift_subtract(mut x: u64, d: u32, steps: u8) -> u32 {
+    // One 64-bit register pair: the remainder in the high half, the dividend in the low half,
+    // where the quotient's bits shift in as the dividend's shift out: a fixed one-bit shift per
+    // step (a shift by a variable amount is a loop on AVR). The remainder stays below d ≤ 2^31
+    // before each shift, so nothing shifts out of the top. The remainder is compared and reduced as the
     // `u32` high half alone (on AVR a 64-bit compare and subtract is longer).
-    let mut x = n as u64;
     let mut i: u8 = 0;
-    while i < 32 {
+    while i < steps {
         x = x.wrapping_add(x);
         let r = (x >> 32) as u32;
         if r >= d {
@@ -340,9 +347,8 @@ pub const fn duty(speed: Percent, compensation: Compensation) -> Duty {
 /// [`duty`] with the factor's terms of [`Compensation::duty_terms`].
 pub(crate) const fn duty_of(speed: Percent, multiplier: u32, divisor: u32) -> Duty {
     let n = mul(multiplier, speed.magnitude() as u16);
-    // The divisor, 100 × a denominator of 1…=65,535, is in `quotient`'s range.
-    let d = quotient(n, divisor);
-    let d = if d > 255 { 255 } else { d as i16 };
+    // The divisor, 100 × a denominator of 1…=65,535, is in `quotient_u8`'s range.
+    let d = quotient_u8(n, divisor) as i16;
     if speed.get() < 0 {
         Duty(-d)
     } else {
@@ -531,12 +537,45 @@ mod tests {
         for _ in 0..20_000 {
             let x = rng.next();
             let d = (x.rotate_left(11) >> (x % 32)).clamp(1, 1 << 31);
-            assert_eq!(quotient(x, d), div(x, d), "{x} / {d}");
             assert_eq!(quotient_shift(x, d), div(x, d), "{x} / {d}");
         }
         for n in [0, 1, 12_345, u32::MAX] {
-            assert_eq!(quotient(n, 0), u32::MAX);
             assert_eq!(quotient_shift(n, 0), u32::MAX, "the AVR path at 0");
+        }
+    }
+
+    #[test]
+    fn quotient_u8_is_the_capped_quotient_in_its_range() {
+        let capped = |n: u32, d: u32| (n / d).min(255) as u8;
+        let mut rng = crate::XorShift(0x2545_F491);
+        for _ in 0..100_000 {
+            let x = rng.next();
+            let d = (x.rotate_left(11) >> (x % 32)).clamp(1, 1 << 31);
+            // Any n, and n near 256 × d, where the quotient's 8 bits run out.
+            let near = d
+                .wrapping_mul(x.rotate_left(5) & 0x1FF)
+                .wrapping_add(x >> 29);
+            for n in [x, near, x % d.saturating_mul(256)] {
+                assert_eq!(quotient_u8(n, d), capped(n, d), "{n} / {d}");
+            }
+        }
+        for d in [1, 2, 100, 6_553_500, (1 << 23) - 1] {
+            for n in [
+                0,
+                d - 1,
+                d,
+                255 * d - 1,
+                255 * d,
+                256 * d - 1,
+                256 * d,
+                u32::MAX,
+            ] {
+                assert_eq!(quotient_u8(n, d), capped(n, d), "{n} / {d}");
+            }
+        }
+        for n in [0, 1, (1 << 31) - 1, 1 << 31, u32::MAX] {
+            assert_eq!(quotient_u8(n, 1 << 31), capped(n, 1 << 31), "{n} / 2^31");
+            assert_eq!(quotient_u8(n, 0), 255);
         }
     }
 
