@@ -46,9 +46,11 @@ const OCR2B: *mut u8 = 0xB4 as *mut u8;
 const PWM_MODE: u8 = 0x03;
 const COM_A: u8 = 0x80;
 const COM_B: u8 = 0x20;
-/// ADEN | ADSC | prescaler 128 (125 kHz ADC clock).
-const ADC_START: u8 = 0xC7;
-const ADSC: u8 = 0x40;
+/// ADEN | ADSC | ADATE | prescaler 128 (125 kHz ADC clock): converting continuously (free
+/// running, ADCSRB's trigger source 0 from reset), a conversion every 13 ADC clocks (104 µs).
+const ADC_FREE_RUNNING: u8 = 0xE7;
+/// Set by every completed conversion; nothing clears it (no ADC interrupt, no write of it).
+const ADIF: u8 = 0x10;
 
 #[inline(always)]
 fn rd(r: *mut u8) -> u8 {
@@ -148,7 +150,7 @@ impl Board {
         wr(TCCR2B, 0x04); // clk/64 on Timer2
         wr(DIDR0, 0x01); // ADC0 digital input off
         wr(ADMUX, 0x40); // AVcc reference, channel 0
-        wr(ADCSRA, ADC_START);
+        wr(ADCSRA, ADC_FREE_RUNNING);
         Board { _private: () }
     }
 }
@@ -244,11 +246,12 @@ impl Outputs for Board {
 }
 
 impl BatteryAdc for Board {
-    /// Converts now: 13 ADC clocks, 104 µs of busy waiting every battery check (2 s).
+    /// The last completed conversion, at most 104 µs old (the ADC converts continuously): no
+    /// wait for a conversion in the battery check's pass, which a write's response would wait
+    /// behind. Only a reading before the first conversion has completed (25 ADC clocks, 200 µs
+    /// after `Board::new`) waits for it.
     fn sample(&mut self) -> Option<AdcRaw> {
-        while rd(ADCSRA) & ADSC != 0 {} // the conversion started at boot, if still running
-        wr(ADCSRA, ADC_START);
-        while rd(ADCSRA) & ADSC != 0 {}
+        while rd(ADCSRA) & ADIF == 0 {}
         // ADCL and ADCH in one 16-bit load, which the AVR backend does low byte first (`lds`
         // 0x78, then 0x79), as the ADC needs (reading ADCL locks ADCH until it is read).
         // Right-adjusted: ADCH holds the top two of the ten bits, its others read 0. Masked, so
