@@ -41,9 +41,10 @@ pub const fn div_rem_shift(n: u32, d: u32) -> (u32, u32) {
 }
 
 /// The quotient `n / d`; `u32::MAX` when `d` is 0 or above 2³¹ (as [`div_rem`]). What the
-/// crate's own divisions use: on AVR one call of [`quotient_shift`], whose result comes back in
-/// registers.
+/// crate's own divisions of a 32-bit quotient use (the extensions' diagnostics): on AVR one call
+/// of [`quotient_shift`], whose result comes back in registers.
 #[inline]
+#[cfg_attr(not(feature = "ext"), allow(dead_code))]
 pub(crate) const fn div(n: u32, d: u32) -> u32 {
     if d == 0 || d > 1 << 31 {
         return u32::MAX;
@@ -68,6 +69,17 @@ const fn quotient_u8(n: u32, d: u32) -> u8 {
     } else {
         shift_subtract((n as u64) << 24, d, 8) as u8
     }
+}
+
+/// `n / d` for a quotient below 2¹⁶ (`n` < `d` × 2¹⁶, so `d` > 0), `d` ≤ 2³¹: 16 steps of
+/// [`shift_subtract`] where [`quotient_shift`] takes 32 (the battery average's: a sum of at most
+/// 16 samples of 16 bits over their number). The same code on every target, so that the host's
+/// tests test the AVR's. Never a panic; outside its range the result is unspecified.
+#[inline(always)]
+pub(crate) const fn quotient_u16(n: u32, d: u32) -> u16 {
+    // n's high 16 bits are below d, as `shift_subtract`'s high half must be; its low 16 bits
+    // are left for the 16 steps.
+    shift_subtract((n as u64) << 16, d, 16) as u16
 }
 
 /// `n / d` for 0 < `d` ≤ 2³¹ by shift-and-subtract: 32 steps of [`shift_subtract`].
@@ -542,6 +554,25 @@ mod tests {
         for n in [0, 1, 12_345, u32::MAX] {
             assert_eq!(quotient_shift(n, 0), u32::MAX, "the AVR path at 0");
         }
+    }
+
+    #[test]
+    fn quotient_u16_is_the_quotient_in_its_range() {
+        let mut rng = crate::XorShift(0x0BAD_F00D);
+        for _ in 0..100_000 {
+            let x = rng.next();
+            let d = (x.rotate_left(13) >> (x % 32)).clamp(1, 1 << 31);
+            // n below d × 2¹⁶: any n for d ≥ 2¹⁶, else below that bound (and at its top).
+            let bound = (d as u64) << 16;
+            let n = (x as u64 % bound) as u32;
+            let top = (bound - 1).min(u32::MAX as u64) as u32;
+            for n in [n, top] {
+                assert_eq!(quotient_u16(n, d) as u32, n / d, "{n} / {d}");
+            }
+        }
+        // The battery average's extremes: 16 samples of 65,535 and half the count, over 16.
+        assert_eq!(quotient_u16(16 * 65_535 + 8, 16), 65_535);
+        assert_eq!(quotient_u16(0, 1), 0);
     }
 
     #[test]

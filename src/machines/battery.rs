@@ -18,7 +18,7 @@
 //! most [`Config::MAX_BATTERY_INTERVAL_MS`], so that two samples fit in [`TRIP_MS`].
 
 use crate::config::Config;
-use crate::scale::{div, AdcRaw};
+use crate::scale::{quotient_u16, AdcRaw};
 use crate::time::{poll_schedule, Duration, Instant};
 use crate::wire::response::BatteryStatus;
 
@@ -145,8 +145,9 @@ impl BatteryMonitor {
             sum += self.samples[at as usize] as u32;
             n -= 1;
         }
-        // Rounded half up, as `scale::div_round`: the sum + len / 2 fits.
-        self.average = div(sum + (self.len >> 1) as u32, self.len as u32) as u16;
+        // Rounded half up, as `scale::div_round`: the sum + len / 2 fits, and its quotient by
+        // len fits 16 bits (the sum is at most len × 65,535).
+        self.average = quotient_u16(sum + (self.len >> 1) as u32, self.len as u32);
     }
 
     fn update_fault(&mut self, config: &Config, interval: Duration) -> Option<BatteryEvent> {
@@ -244,7 +245,7 @@ mod tests {
             self.sum += cv as u32;
             self.head = self.head.wrapping_add(1) & MASK;
             self.len += 1;
-            div(self.sum + (self.len >> 1) as u32, self.len as u32) as u16
+            ((self.sum + (self.len >> 1) as u32) / self.len as u32) as u16
         }
     }
 
