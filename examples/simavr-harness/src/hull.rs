@@ -14,8 +14,9 @@ pub const DEFAULT_BATTERY_RAW: u16 = 443;
 /// CPU clock of the Nano.
 pub const F_CPU: u32 = 16_000_000;
 /// A main-loop pass longer than this, in cycles, is the motor tick's when every motor runs
-/// (those take 7,500–9,800 cycles, every other pass at most about 2,200 in the v1 build).
-pub const LONG_PASS: u64 = 5_000;
+/// (those take 5,200–6,900 cycles, every other pass at most about 2,600 in the v1 build, 4,200
+/// in the `ext` one).
+pub const LONG_PASS: u64 = 4_700;
 
 /// `$var` if set, else `rel` under the firmware crate (`examples/atmega328p`).
 fn elf_path(var: &str, rel: &str) -> PathBuf {

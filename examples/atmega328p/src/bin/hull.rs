@@ -274,11 +274,18 @@ fn main() -> ! {
 
     let mut dirty = false;
     let mut last_tick = Instant::from_millis(u32::MAX);
+    // The tick due was put off for the publish of a write handled in the last pass.
+    let mut deferred = false;
+    // The tick just ran: this round takes the frames that arrived meanwhile, then publishes.
+    let mut ticked = false;
     loop {
-        // SAFETY: a byte only the main loop writes.
-        unsafe {
-            let p = core::ptr::addr_of_mut!(LOOP_PASSES);
-            p.write_volatile(p.read_volatile().wrapping_add(1));
+        // A pass is one round, or a tick's round and the round after it that publishes.
+        if !ticked {
+            // SAFETY: a byte only the main loop writes.
+            unsafe {
+                let p = core::ptr::addr_of_mut!(LOOP_PASSES);
+                p.write_volatile(p.read_volatile().wrapping_add(1));
+            }
         }
         let now = clock.now();
         let notes = TARGET.with(|bus| bus.target.take_notes());
@@ -287,6 +294,7 @@ fn main() -> ! {
             dirty = true;
         }
         // The queue empty, every E-stop the interrupt applied has reached the controller.
+        let mut frames = false;
         while let Some(frame) = next_frame() {
             #[cfg(feature = "stall-test")]
             if frame.kept() == STALL_FRAME {
@@ -300,14 +308,28 @@ fn main() -> ! {
                 continue;
             }
             ctl.handle(now, &frame, &mut board);
-            dirty = true;
+            frames = true;
         }
-        // The periodic work once per millisecond, as the host model's clock ticks.
-        let ticked = now != last_tick;
-        if ticked {
-            ctl.tick(now, &mut board);
-            last_tick = now;
+        dirty |= frames;
+        // The periodic work once per millisecond, as the host model's clock ticks. After it,
+        // the loop goes round again before it publishes, so that a write that arrived during
+        // the tick (the motor tick and the battery check are the longest work) is in the
+        // publish. A round that handled a write publishes it before the tick, which waits for
+        // the next round (once: a stream of writes does not hold it off), so that a write does
+        // not wait for a tick and then a publish.
+        if !ticked && now != last_tick {
+            if frames && !deferred {
+                deferred = true;
+            } else {
+                deferred = false;
+                ctl.tick(now, &mut board);
+                last_tick = now;
+                dirty = true;
+                ticked = true;
+                continue;
+            }
         }
+        ticked = false;
         let open = TARGET.with(|bus| {
             if twi::read_ready() {
                 None
@@ -323,7 +345,7 @@ fn main() -> ! {
             });
             dirty = true;
         }
-        if !ticked && !dirty {
+        if !dirty {
             continue;
         }
         dirty = publish(ctl);
