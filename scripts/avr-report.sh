@@ -10,11 +10,12 @@
 # AVR_BUDGET_GATE=0 prints the budget table but does not fail on an exceeded budget (the
 # emulation suite must still pass, and a report that cannot run still fails). Default: 1.
 # AVR_BUDGET_ALLOW=isr,... (read by the report) lets the v1 build exceed those budgets only
-# (default: fresh, the read-after-write freshness it does not meet yet; empty: all gated).
+# (default: empty, every budget gated).
 # The `ext` build is gated too (AVR_EXT_BUDGET_GATE, default AVR_BUDGET_GATE's) on every budget
 # but those in AVR_EXT_BUDGET_ALLOW (default: flash, ram, isr, b2b-isr, b2b-stretch, fresh, the v1
-# build's budgets it does not meet; empty: all): it must fit the chip, stop within the E-stop
-# budget, refuse no write of an eight-write burst, and keep the spaced-traffic stretch.
+# build's budgets it does not meet or, for fresh, not at every phase; empty: all): it must fit
+# the chip, stop within the E-stop budget, refuse no write of an eight-write burst, and keep the
+# spaced-traffic stretch.
 #
 # Needs: nightly with rust-src (pinned by examples/atmega328p/rust-toolchain.toml), gcc-avr,
 # avr-libc, binutils-avr (linker); for the harness: libclang-dev libelf-dev zlib1g-dev
@@ -58,7 +59,7 @@ if [ "$what" = all ] || [ "$what" = report ]; then
   # queries).
   for elf in "$HULL_ELF" "$HULL_EXT_ELF"; do
     rc=0
-    elf_gate=$gate gate_var=AVR_BUDGET_GATE ext_arg=() allow=${AVR_BUDGET_ALLOW-fresh}
+    elf_gate=$gate gate_var=AVR_BUDGET_GATE ext_arg=() allow=${AVR_BUDGET_ALLOW-}
     if [ "$elf" = "$HULL_EXT_ELF" ]; then
       elf_gate=${AVR_EXT_BUDGET_GATE:-$gate} gate_var=AVR_EXT_BUDGET_GATE ext_arg=(--ext)
       allow=${AVR_EXT_BUDGET_ALLOW-flash,ram,isr,b2b-isr,b2b-stretch,fresh}
