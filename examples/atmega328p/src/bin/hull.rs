@@ -274,7 +274,7 @@ fn main() -> ! {
 
     let mut dirty = false;
     let mut last_tick = Instant::from_millis(u32::MAX);
-    // The tick due was put off for the publish of a write handled in the last pass.
+    // The tick due was put off for the publish of a write handled in the last round.
     let mut deferred = false;
     // The tick just ran: this round takes the frames that arrived meanwhile, then publishes.
     let mut ticked = false;
