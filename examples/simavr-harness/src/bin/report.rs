@@ -13,8 +13,8 @@
 //! The back-to-back rows (bursts of eight writes and reads with no gap, at phases around the
 //! motor tick and the battery pass) have keys of their own: `b2b-isr`, `b2b-stretch`,
 //! `refused` (a write of such a burst refused). The freshness row (a status read 500 µs after a
-//! write's STOP reflects the write, at 48 phases around the motor tick and 16 around the
-//! battery pass) has the key `fresh`; `REPORT_STALE=1` prints every stale read (stderr).
+//! write's STOP reflects the write, at 112 phases around the motor tick and the battery pass)
+//! has the key `fresh`; `REPORT_STALE=1` prints every stale read (stderr).
 //! `REPORT_EVERY_TX=1` also prints every transaction measured (stderr): its average, then TWI
 //! status:cycles per interrupt.
 //!
@@ -67,9 +67,15 @@ struct Fresh {
 
 /// How long after a write's STOP a read must reflect it.
 const FRESH_US: u64 = 500;
-/// Phases of the freshness check: around the motor tick's pass, and around the battery pass.
-const FRESH_TICK_PHASES: u64 = 48;
-const FRESH_BATTERY_PHASES: u64 = 16;
+/// Phases of the freshness check, around the motor tick's pass and around the battery pass:
+/// [`FRESH_SPREAD`] of them from 1 ms before the pass to 1 ms after it, then
+/// [`FRESH_DENSE`] from the pass's start on, [`FRESH_DENSE_STEP_US`] apart, where a write
+/// waits longest (it just missed the frames the pass took before its tick).
+const FRESH_SPREAD: [u64; 2] = [48, 16];
+const FRESH_DENSE: u64 = 24;
+const FRESH_DENSE_STEP_US: u64 = 10;
+/// The phases of the freshness check in all.
+const FRESH_PHASES: u64 = FRESH_SPREAD[0] + FRESH_SPREAD[1] + 2 * FRESH_DENSE;
 
 /// [`Fresh`]: writes that change the status byte, each STOP at a phase, then the status read
 /// (0xF0 written and read back) [`FRESH_US`] after it. The writes alternate: an unknown code
@@ -129,25 +135,32 @@ fn freshness(h: &mut Hull, ext: bool) -> Fresh {
         let _ = h.write_read(&[0xF0], 1).unwrap();
         h.settle(2).unwrap();
     };
-    let window = 2 * MS;
-    for p in 0..FRESH_TICK_PHASES {
-        let tick = h.motor_tick_start().unwrap() + 20 * MS;
-        let stop = tick - MS + p * window / FRESH_TICK_PHASES;
-        let what = format!(
-            "{:+} µs from the motor tick",
-            (stop as i64 - tick as i64) * 1000 / MS as i64
-        );
-        phase(h, stop, what, &mut out, p);
-    }
-    for p in 0..FRESH_BATTERY_PHASES {
-        let ms = (h.clock_cycles() / MS / 2000 + 1) * 2000;
-        let pass = h.ms_cycle(ms);
-        let stop = pass - MS + p * window / FRESH_BATTERY_PHASES;
-        let what = format!(
-            "{:+} µs from the battery pass of ms {ms}",
-            (stop as i64 - pass as i64) * 1000 / MS as i64
-        );
-        phase(h, stop, what, &mut out, p);
+    // (pass, phase index): the motor tick's (0) or the battery check's (1); the first
+    // FRESH_SPREAD[pass] phases spread over 2 ms, then FRESH_DENSE from the pass's start.
+    let mut n = 0;
+    for (pass, spread) in FRESH_SPREAD.into_iter().enumerate() {
+        for p in 0..spread + FRESH_DENSE {
+            let (at, name) = if pass == 0 {
+                (
+                    h.motor_tick_start().unwrap() + 20 * MS,
+                    "the motor tick".to_string(),
+                )
+            } else {
+                let ms = (h.clock_cycles() / MS / 2000 + 1) * 2000;
+                (h.ms_cycle(ms), format!("the battery pass of ms {ms}"))
+            };
+            let stop = if p < spread {
+                at - MS + p * 2 * MS / spread
+            } else {
+                at + (p - spread) * FRESH_DENSE_STEP_US * MS / 1000
+            };
+            let what = format!(
+                "{:+} µs from {name}",
+                (stop as i64 - at as i64) * 1000 / MS as i64
+            );
+            phase(h, stop, what, &mut out, n);
+            n += 1;
+        }
     }
     out
 }
@@ -676,7 +689,7 @@ fn main() {
         }
     };
     println!(
-        "| a status read {FRESH_US} µs after a write's STOP reflects it ({FRESH_TICK_PHASES} phases around the motor tick, {FRESH_BATTERY_PHASES} around the battery pass) | always | {} | {} | {fr_ok} |",
+        "| a status read {FRESH_US} µs after a write's STOP reflects it ({FRESH_PHASES} phases around the motor tick and the battery pass) | always | {} | {} | {fr_ok} |",
         fresh_cell(af),
         fresh_cell(bf)
     );
