@@ -4,14 +4,30 @@
 use super::*;
 
 impl<C: ConfigSource> Controller<C> {
-    /// Decodes and obeys one received write, then drives the outputs (an E-stop acts at once).
+    /// Decodes and obeys one received write, then drives the outputs (an E-stop acts at once;
+    /// with `ext`, only the outputs the write can have changed).
     pub fn handle(&mut self, now: Instant, frame: &RawFrame, hw: &mut impl Hardware) -> Outcome {
         #[cfg(not(feature = "ext"))]
-        let outcome = self.take_v1(now, frame);
+        {
+            let outcome = self.take_v1(now, frame);
+            self.apply(hw);
+            outcome
+        }
+        // With `ext`, only what the write can have changed: a write changes a duty only by
+        // setting the E-stop latch (the duties follow the motion targets at the motor tick, and
+        // stay 0 while latched), and a rejected one changes no output. (On AVR the four motors
+        // are most of `apply`'s time, and a write's response waits for it.)
         #[cfg(feature = "ext")]
-        let outcome = self.take(now, frame);
-        self.apply(hw);
-        outcome
+        {
+            let estop = self.estop;
+            let outcome = self.take(now, frame);
+            match outcome {
+                Outcome::Rejected(_) => {}
+                _ if self.estop != estop => self.apply(hw),
+                _ => self.apply_switches(hw),
+            }
+            outcome
+        }
     }
 
     /// Protocol v1's `Controller::take`, fused: the write checked as its code and data byte

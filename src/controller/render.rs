@@ -235,6 +235,14 @@ impl<C: ConfigSource> Controller<C> {
         hw.drive(Motor::Right, self.duty[1]);
         hw.drive(Motor::Rotate, self.duty[2]);
         hw.drive(Motor::Elevate, self.duty[3]);
+        self.apply_switches(hw);
+    }
+
+    /// Drives every output but the motors to its level now. One called copy with `ext`, where
+    /// `handle` calls it too (flash); part of `apply` without.
+    #[cfg_attr(feature = "ext", inline(never))]
+    #[cfg_attr(not(feature = "ext"), inline(always))]
+    pub(super) fn apply_switches(&self, hw: &mut impl Hardware) {
         let levels = self.outputs();
         let mut set = |o| hw.set(o, levels.output(o));
         set(Output::Laser);

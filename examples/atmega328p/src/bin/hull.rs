@@ -26,6 +26,8 @@ use hull_atmega328p::twi::{self, Event};
 use hull_controller::config::{ConstConfig, Fixed};
 use hull_controller::hw::ResetCause;
 use hull_controller::target::lowlevel::FrontEnd;
+#[cfg(feature = "ext")]
+use hull_controller::target::EXT_LEN;
 use hull_controller::target::{Direction, RawFrame, ReadNotes, Responses, Target, SNAPSHOT};
 use hull_controller::{Config, Controller, Instant};
 
@@ -188,32 +190,56 @@ fn bytes(r: &Responses) -> &[u8; SNAPSHOT] {
 }
 
 /// Copies `r` into the target's staging snapshot (`Target::staging`) 2 bytes per critical
-/// section, reads going on from the current snapshot between them. Two bytes keep this critical
-/// section shorter than the others (with 4 it was the longest, and an SCL stretch behind it
-/// reached 98 cycles; with 2, 88–94).
+/// section, reads going on from the current snapshot between them. The staging snapshot's place
+/// in `TARGET` is taken once (only the main loop's flip moves it), so each critical section is
+/// the two stores alone, shorter than the others.
+/// With `ext`, the extension slot's bytes past its length are not copied (no read serves them).
 #[inline(never)]
 fn stage(r: &Responses) {
     let src = bytes(r);
-    // 8-bit offsets (the snapshot is shorter than 256 bytes); the last part may be shorter.
-    let mut at = 0u8;
-    while (at as usize) < SNAPSHOT {
-        // The two bytes loaded before the critical section, stored in it (the last part of an
-        // odd-length snapshot stores one).
-        let (i, j) = (at as usize, at as usize + 1);
-        let (a, b) = (src.get(i).copied(), src.get(j).copied());
+    // The staging snapshot's offset in `Bus`.
+    let off = TARGET.with(|bus| {
+        let base = core::ptr::from_mut(&mut *bus) as usize;
+        (bus.target.staging().as_mut_ptr() as usize).wrapping_sub(base)
+    });
+    // Two bytes per part, loaded before the critical section and stored in it, up to the
+    // snapshot's last byte (with `ext`, the extension length), which is stored with the seal;
+    // with `ext`, only up to the end of the extension response (no read serves the slot's other
+    // bytes). Every part's bytes are below `SNAPSHOT` (at most 18 parts of 37 bytes, 35 of 70
+    // with `ext`); 8-bit counts, the snapshot being shorter than 256 bytes.
+    #[cfg(feature = "ext")]
+    let parts = (SNAPSHOT - EXT_LEN) as u8 / 2 + r.ext_len.min(EXT_LEN as u8) / 2;
+    #[cfg(not(feature = "ext"))]
+    let parts = (SNAPSHOT - 1) as u8 / 2;
+    let mut from = src.as_ptr();
+    let mut to = off;
+    let stop = off + 2 * parts as usize;
+    while to != stop {
+        // SAFETY: the part's bytes are below `SNAPSHOT` (above), in `src`.
+        let (a, b) = unsafe { (from.read(), from.add(1).read()) };
         TARGET.with(|bus| {
-            let dst = bus.target.staging();
-            if let (Some(d), Some(a)) = (dst.get_mut(i), a) {
-                *d = a;
-            }
-            if let (Some(d), Some(b)) = (dst.get_mut(j), b) {
-                *d = b;
+            // SAFETY: `off` is the staging snapshot's offset in `bus` (taken above; the flip
+            // has not run since) and the part's bytes are below `SNAPSHOT`: both stores are to
+            // its bytes.
+            unsafe {
+                let dst = core::ptr::from_mut(bus).cast::<u8>().add(to);
+                dst.write(a);
+                dst.add(1).write(b);
             }
         });
-        at += 2;
+        // SAFETY: at most one past the end of `src`.
+        from = unsafe { from.add(2) };
+        to += 2;
     }
-    // The target's own bytes of the staged snapshot, so that the flip need not fill them in.
-    TARGET.with(|bus| bus.target.seal());
+    let last = src[SNAPSHOT - 1];
+    // The last byte, and the target's own bytes of the staged snapshot, so that the flip need
+    // not fill them in.
+    TARGET.with(|bus| {
+        if let Some(d) = bus.target.staging().last_mut() {
+            *d = last;
+        }
+        bus.target.seal()
+    });
 }
 
 /// Installs the first snapshot (as every later one), then opens the speculative read and
