@@ -12,10 +12,10 @@
 # AVR_BUDGET_ALLOW=isr,... (read by the report) lets the v1 build exceed those budgets only
 # (default: empty, every budget gated).
 # The `ext` build is gated too (AVR_EXT_BUDGET_GATE, default AVR_BUDGET_GATE's) on every budget
-# but those in AVR_EXT_BUDGET_ALLOW (default: flash, ram, isr, b2b-isr, fresh, the v1 build's
-# budgets it does not meet or, for fresh, not at every phase; empty: all): it must fit the
-# chip, stop within the E-stop budget, refuse no write of an eight-write burst, and keep the
-# stretch on spaced and on back-to-back traffic.
+# but those in AVR_EXT_BUDGET_ALLOW (default: flash, ram, isr, b2b-isr, the v1 build's budgets
+# it does not meet; empty: all): it must fit the chip, stop within the E-stop budget, refuse no
+# write of an eight-write burst, keep the stretch on spaced and on back-to-back traffic, and
+# reflect a write in a read 500 µs after its STOP at every phase measured.
 #
 # Needs: nightly with rust-src (pinned by examples/atmega328p/rust-toolchain.toml), gcc-avr,
 # avr-libc, binutils-avr (linker); for the harness: libclang-dev libelf-dev zlib1g-dev
@@ -62,7 +62,7 @@ if [ "$what" = all ] || [ "$what" = report ]; then
     elf_gate=$gate gate_var=AVR_BUDGET_GATE ext_arg=() allow=${AVR_BUDGET_ALLOW-}
     if [ "$elf" = "$HULL_EXT_ELF" ]; then
       elf_gate=${AVR_EXT_BUDGET_GATE:-$gate} gate_var=AVR_EXT_BUDGET_GATE ext_arg=(--ext)
-      allow=${AVR_EXT_BUDGET_ALLOW-flash,ram,isr,b2b-isr,fresh}
+      allow=${AVR_EXT_BUDGET_ALLOW-flash,ram,isr,b2b-isr}
     fi
     AVR_BUDGET_ALLOW=$allow "$harness/target/release/report" "${ext_arg[@]}" "$elf" || rc=$?
     if [ "$rc" = 1 ] && [ "$elf_gate" = 0 ]; then
