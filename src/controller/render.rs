@@ -123,7 +123,7 @@ impl<C: ConfigSource> Controller<C> {
 
     /// Not inlined: its temporaries then live in a frame of their own, not in the caller's,
     /// which with the whole snapshot is past the 64 bytes AVR addresses directly (142 B less
-    /// flash on the ATmega328P). 0xE5 and 0xF1 are written straight into `out`.
+    /// flash on the ATmega328P). 0xE5, 0xF1 and 0xF3 are written straight into `out`.
     #[cfg(feature = "ext")]
     #[inline(never)]
     fn render_extension(&self, q: Query, all: &AllSensors, out: &mut [u8; EXT_LEN]) -> usize {
@@ -166,7 +166,9 @@ impl<C: ConfigSource> Controller<C> {
             Query::Counters => {
                 let c = &self.ext.counters;
                 let watchdog = self.reset_cause == ResetCause::Watchdog;
-                put(&CountersReport {
+                // In place (the slot is longer than 0xF3): no buffer, no copy.
+                let slot = out.first_chunk_mut::<{ CountersReport::LEN }>().unwrap();
+                CountersReport {
                     uptime_ms: self.uptime_ms(),
                     frames: c.frames,
                     rejected: c.rejected,
@@ -178,7 +180,8 @@ impl<C: ConfigSource> Controller<C> {
                     reset_cause: self.reset_cause as u8,
                     watchdog_resets: watchdog as u8,
                 }
-                .encode())
+                .encode_into(slot);
+                CountersReport::LEN
             }
             Query::Options => put(&self.options().encode()),
             Query::Battery

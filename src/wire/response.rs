@@ -715,6 +715,13 @@ impl CountersReport {
     /// The 27 bytes.
     pub fn encode(&self) -> [u8; Self::LEN] {
         let mut b = [0u8; Self::LEN];
+        self.encode_into(&mut b);
+        b
+    }
+
+    /// [`CountersReport::encode`] written into `b` (every byte of it), for a caller that
+    /// renders in place.
+    pub(crate) fn encode_into(&self, b: &mut [u8; Self::LEN]) {
         b[0] = 0xF3;
         b[1..5].copy_from_slice(&self.uptime_ms.to_le_bytes());
         let words = [
@@ -734,7 +741,6 @@ impl CountersReport {
         }
         b[25] = self.reset_cause;
         b[26] = self.watchdog_resets;
-        b
     }
 
     /// From the wire (byte 0, the code, is not checked here).
