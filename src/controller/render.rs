@@ -166,8 +166,12 @@ impl<C: ConfigSource> Controller<C> {
             Query::Counters => {
                 let c = &self.ext.counters;
                 let watchdog = self.reset_cause == ResetCause::Watchdog;
-                // In place (the slot is longer than 0xF3): no buffer, no copy.
-                let slot = out.first_chunk_mut::<{ CountersReport::LEN }>().unwrap();
+                // In place (the slot is longer than 0xF3): no buffer, no copy. The `else` is
+                // never taken (checked at compile time), and compiles to nothing.
+                const { assert!(EXT_LEN >= CountersReport::LEN) };
+                let Some(slot) = out.first_chunk_mut::<{ CountersReport::LEN }>() else {
+                    return 0;
+                };
                 CountersReport {
                     uptime_ms: self.uptime_ms(),
                     frames: c.frames,
