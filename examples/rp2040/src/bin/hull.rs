@@ -274,6 +274,13 @@ impl Bus {
                 self.end_write(regs);
                 self.target.start(Direction::Read);
                 self.reading = true;
+            } else if self.stop_passed(regs) {
+                // A write whose STOP came while this interrupt was held off long enough for a
+                // later write's bytes to arrive too: one STOP_DET flag stood for both STOPs,
+                // and went to the first. The block is idle and nothing is left to read: the
+                // write is over.
+                self.end_write(regs);
+                self.target.stop();
             } else {
                 break;
             }
@@ -287,20 +294,16 @@ impl Bus {
             // What the round changed may change the byte a read request is answered with.
             self.ready();
         }
-        // A write whose STOP came while this interrupt was held off long enough for a later
-        // write's bytes to arrive too: one STOP_DET flag stood for both STOPs, and went to the
-        // first. The block idle and nothing left to read, the write is over.
-        if !self.reading && !self.target.is_idle() {
-            let status = regs.ic_status().read();
-            if status.slv_activity().bit_is_clear() && status.rfne().bit_is_clear() {
-                self.end_write(regs);
-                self.target.stop();
-                if self.target.take_estop() {
-                    estop(cs);
-                }
-                self.ready();
-            }
+    }
+
+    /// A write is open, and yet the block is idle with its RX FIFO empty: its STOP has passed
+    /// without a STOP_DET flag of its own.
+    fn stop_passed(&self, regs: &pac::i2c0::RegisterBlock) -> bool {
+        if self.reading || self.target.is_idle() {
+            return false;
         }
+        let status = regs.ic_status().read();
+        status.slv_activity().bit_is_clear() && status.rfne().bit_is_clear()
     }
 
     /// Switches the staged snapshot in (`Target::flip`) if no transaction is open; true if it
