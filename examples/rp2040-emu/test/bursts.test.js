@@ -9,7 +9,7 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { MS, US, OUT_PINS } from '../src/hull.js';
-import { write } from '../src/bus.js';
+import { write, tBuf } from '../src/bus.js';
 import { systickAt, nextMultiple, sendEndingAt, writeDuration } from '../src/phase.js';
 import { boot, w, status, STATUS_ESTOP, ESTOP_BUDGET_NS } from '../src/testing.js';
 
@@ -39,10 +39,9 @@ function burst(k) {
   return txs;
 }
 
-/** The burst's time on the bus, its writes the bus free time apart. */
-function burstNs(hz, k) {
-  const tBuf = hz > 100_000 ? 1300 : 4700;
-  return (k + 1) * writeDuration(hz, 2) + k * tBuf;
+/** The time on the bus of `n` two-byte writes, the bus free time apart. */
+function burstNs(hz, n) {
+  return n * writeDuration(hz, 2) + (n - 1) * tBuf(hz);
 }
 
 /** One burst whose last STOP is at `stopNs`: no NACK, motors low within budget, latched. */
@@ -76,7 +75,7 @@ for (const hz of SPEEDS) {
     const h = boot(hz);
     let worst = 0;
     for (let k = 3; k <= 8; k++) {
-      const len = burstNs(hz, k);
+      const len = burstNs(hz, k + 1);
       for (let j = 0; j < 48; j++) {
         motorsRunning(h);
         // The burst's start from its length before the pass to the pass's end.
@@ -91,7 +90,7 @@ for (const hz of SPEEDS) {
 
   test(`bursts of 8 writes then FF 00 at 8 phases around the battery check (${hz / 1000} kHz)`, () => {
     const h = boot(hz);
-    const len = burstNs(hz, 8);
+    const len = burstNs(hz, 9);
     for (let j = 0; j < 8; j++) {
       motorsRunning(h);
       const start = -len + (j * (len + PASS_NS)) / 8;
@@ -116,7 +115,7 @@ for (const hz of SPEEDS) {
     const h = boot(hz);
     motorsRunning(h);
     const writes = [1, 0].flatMap((on) => OUTPUTS.map(([c]) => [c, on]));
-    const len = writes.length * writeDuration(hz, 2) + (writes.length - 1) * (hz > 100_000 ? 1300 : 4700);
+    const len = burstNs(hz, writes.length);
     const edges = [];
     for (const [, i] of OUTPUTS) {
       const pin = OUT_PINS[i];
