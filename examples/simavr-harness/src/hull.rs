@@ -250,6 +250,13 @@ impl Hull {
         c0 + self.avr.held() + (ms * 125).div_ceil(8) * 1024
     }
 
+    /// The millisecond of the firmware's next battery check after now: the next multiple of
+    /// the check interval (`Config::DEFAULT.battery_interval_ms`, 2000 ms).
+    pub fn next_battery_ms(&self) -> u64 {
+        let every = u64::from(hull_controller::Config::DEFAULT.battery_interval_ms);
+        (self.clock_cycles() / (F_CPU as u64 / 1000) / every + 1) * every
+    }
+
     /// Cycles the firmware's clock (Timer1) has counted since it started: the cycles since
     /// then less those it was held.
     pub fn clock_cycles(&self) -> u64 {

@@ -182,8 +182,7 @@ fn bursts_then_estop_around_the_battery_pass() {
                 let what = format!("{build}, {scl} Hz, battery pass, phase {p}");
                 h.start_every_motor()
                     .unwrap_or_else(|e| panic!("{what}: {e}"));
-                // The next battery check: the firmware's clock at the next multiple of 2 s.
-                let ms = (h.clock_cycles() / MS / 2000 + 1) * 2000;
+                let ms = h.next_battery_ms();
                 let start = h.ms_cycle(ms) - len + p * window / PHASES;
                 h.avr
                     .run_cycles(start.saturating_sub(h.avr.cycles()))

@@ -146,7 +146,7 @@ fn freshness(h: &mut Hull, ext: bool) -> Fresh {
                     "the motor tick".to_string(),
                 )
             } else {
-                let ms = (h.clock_cycles() / MS / 2000 + 1) * 2000;
+                let ms = h.next_battery_ms();
                 (h.ms_cycle(ms), format!("the battery pass of ms {ms}"))
             };
             let stop = if p < spread {
@@ -492,7 +492,7 @@ fn back_to_back(h: &mut Hull, ext: bool) -> BackToBack {
         send(h, &mut out);
     }
     for p in 0..B2B_BATTERY_PHASES {
-        let ms = (h.clock_cycles() / MS / 2000 + 1) * 2000;
+        let ms = h.next_battery_ms();
         let start = h.ms_cycle(ms) - len + p * window / B2B_BATTERY_PHASES;
         h.avr
             .run_cycles(start.saturating_sub(h.avr.cycles()))
