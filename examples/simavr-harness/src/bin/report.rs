@@ -123,11 +123,12 @@ fn freshness(h: &mut Hull, ext: bool) -> Fresh {
         out.reads += 1;
         if (st & bit != 0) != want {
             out.stale += 1;
+            let stale = format!("{w:02X?} {what}: status {st:#04x}");
             if std::env::var_os("REPORT_STALE").is_some() {
-                eprintln!("stale: {w:02X?} {what}: status {st:#04x}");
+                eprintln!("stale: {stale}");
             }
             if out.first_stale.is_empty() {
-                out.first_stale = format!("{w:02X?} {what}: status {st:#04x}");
+                out.first_stale = stale;
             }
         }
         h.settle(2).unwrap();
@@ -135,7 +136,7 @@ fn freshness(h: &mut Hull, ext: bool) -> Fresh {
         let _ = h.write_read(&[0xF0], 1).unwrap();
         h.settle(2).unwrap();
     };
-    // (pass, phase index): the motor tick's (0) or the battery check's (1); the first
+    // Around the motor tick's pass (0), then the battery check's (1): the first
     // FRESH_SPREAD[pass] phases spread over 2 ms, then FRESH_DENSE from the pass's start.
     let mut n = 0;
     for (pass, spread) in FRESH_SPREAD.into_iter().enumerate() {
