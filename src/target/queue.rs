@@ -159,7 +159,7 @@ impl Target {
             .get(self.queue_tail as usize)
             .copied()
             .unwrap_or(0);
-        if first == 0 || Query::accepted(first).is_some() {
+        if whole_alone(first) {
             return false;
         }
         self.refused();
@@ -249,7 +249,7 @@ impl Target {
             } else {
                 kind::REJECT
             }
-        } else if len == 1 && (first == 0 || Query::accepted(first).is_some()) {
+        } else if len == 1 && whole_alone(first) {
             // The read pointer does nothing; a query's response is selected already, and only
             // an extension query's needs the controller (protocol v1's controller does nothing
             // with a query write).
@@ -358,4 +358,11 @@ impl Target {
         self.full = self.overflowed != 0;
         Some(RawFrame { bytes, len })
     }
+}
+
+/// A write of this code alone is a whole frame: the read pointer 0x00, or a query (which
+/// selects its response).
+#[inline(always)]
+fn whole_alone(first: u8) -> bool {
+    first == 0 || Query::accepted(first).is_some()
 }
