@@ -1,15 +1,23 @@
 //! The command table: every code of the protocol, once, and what derives from it: [`Code`]
 //! (byte 0 of every write), [`Query`] (the codes whose write selects what the next read
-//! returns), the table itself as data ([`Code::TABLE`], one [`CodeInfo`] per code), and the
-//! per-build code sets the decoder and the controller check against.
+//! returns), the table itself as data ([`Code::TABLE`], one [`CodeInfo`] per code), the decoder's
+//! code sets and the [`Command`] each code's data makes ([`decode`](super::decode)), and
+//! [`Command::encode`].
 //!
-//! Adding a command is one row in `command_table!` below; the build then checks the
-//! hand-tuned paths against it ([`Query::from_code`], [`Query::accepted`]), and the tests check
-//! the decoder, the fused protocol-v1 check, the encoder and docs/protocol.md's and the README's
-//! tables against it.
+//! Adding a command is one row in `command_table!` below: its code, name, v1 or extension, the
+//! type of its data ([`WireValue`]: the range and the encoding) and the [`Command`] it makes.
+//! The decoder, the encoder, the PEC rule and [`Code::TABLE`] follow from the row. A command of
+//! a new kind is a new [`Command`] variant too, and the compiler then names each place that
+//! must decide about it (the controller's dispatch, [`Command::is_actuator`],
+//! [`Command::needs_pec_when_required`]); the tests check docs/protocol.md's and the README's
+//! tables against the rows. Protocol v1 is the spec's fixed set: a new command is an extension,
+//! and the fused v1 paths (`check_v1`, the controller's `obey_v1`), checked against the table
+//! on every write by the tests, do not change.
 
-use super::response;
-use super::PEC_FRAMING;
+use super::{
+    response, Axis, CentiPercent, Command, Encoded, Light, LightMode, LinkTimeout, Percent,
+    Setting, WireScale, PEC_FRAMING,
+};
 
 /// What a code's write is (docs/protocol.md §1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -93,21 +101,155 @@ impl CodeInfo {
     }
 }
 
-/// The command table and everything derived from it: the rows are `code Variant "Name": kind,
-/// data, PEC rule, v1 | ext`, and for a query `=> QueryVariant(response length)`.
+/// A value a command's write carries after its code. The type a row of the command table names
+/// gives the row its data ([`CodeData`]), its range check and its encoding: the decoder, the
+/// encoder and [`Code::TABLE`] all take them from here.
+pub(crate) trait WireValue: Sized + Copy {
+    /// One data byte up to a largest value, or a little-endian 16-bit word.
+    const DATA: CodeData;
+    /// The value of the data `raw` (the byte, or the word); `None` when out of range.
+    fn from_wire(raw: u16) -> Option<Self>;
+    /// The data of this value.
+    fn to_wire(self) -> u16;
+}
+
+impl WireValue for bool {
+    const DATA: CodeData = CodeData::Byte { max: 1 };
+    fn from_wire(raw: u16) -> Option<bool> {
+        if raw > 1 {
+            None
+        } else {
+            Some(raw != 0)
+        }
+    }
+    fn to_wire(self) -> u16 {
+        self as u16
+    }
+}
+
+impl WireValue for u8 {
+    const DATA: CodeData = CodeData::Byte { max: u8::MAX };
+    fn from_wire(raw: u16) -> Option<u8> {
+        u8::try_from(raw).ok()
+    }
+    fn to_wire(self) -> u16 {
+        self as u16
+    }
+}
+
+/// On the wire as [`WireScale`], 0…=200.
+impl WireValue for Percent {
+    const DATA: CodeData = CodeData::Byte { max: 200 };
+    fn from_wire(raw: u16) -> Option<Percent> {
+        let raw = u8::try_from(raw).ok()?;
+        WireScale::new(raw).map(WireScale::to_percent)
+    }
+    fn to_wire(self) -> u16 {
+        self.to_wire().raw() as u16
+    }
+}
+
+impl WireValue for LightMode {
+    const DATA: CodeData = CodeData::Byte { max: 2 };
+    fn from_wire(raw: u16) -> Option<LightMode> {
+        LightMode::from_raw(u8::try_from(raw).ok()?)
+    }
+    fn to_wire(self) -> u16 {
+        self.raw() as u16
+    }
+}
+
+/// On the wire as an `i16`.
+impl WireValue for CentiPercent {
+    const DATA: CodeData = CodeData::Word;
+    fn from_wire(raw: u16) -> Option<CentiPercent> {
+        CentiPercent::new(raw as i16)
+    }
+    fn to_wire(self) -> u16 {
+        self.get() as u16
+    }
+}
+
+impl WireValue for response::TelemetryFields {
+    const DATA: CodeData = CodeData::Word;
+    fn from_wire(raw: u16) -> Option<Self> {
+        Self::from_bits(raw)
+    }
+    fn to_wire(self) -> u16 {
+        self.bits()
+    }
+}
+
+impl WireValue for LinkTimeout {
+    const DATA: CodeData = CodeData::Word;
+    fn from_wire(raw: u16) -> Option<LinkTimeout> {
+        LinkTimeout::from_millis(raw)
+    }
+    fn to_wire(self) -> u16 {
+        self.millis()
+    }
+}
+
+/// The PEC rule of a row: none on the read pointer, always on 16-bit data (a one-bit error in
+/// the code byte must not make `[code, lo, hi]` of a one-data-byte write with its PEC), optional
+/// on the others (docs/protocol.md §5).
+const fn pec_rule(kind: CodeKind, data: CodeData) -> PecRule {
+    match (kind, data) {
+        (CodeKind::Pointer, _) => PecRule::Never,
+        (_, CodeData::Word) => PecRule::Always,
+        _ => PecRule::Optional,
+    }
+}
+
+/// The command table and everything derived from it. A row is `code Variant "Name": v1 | ext`,
+/// then what the write carries:
+///
+/// - nothing: the read pointer;
+/// - `(v: Type) => Command::Variant(.., v, ..)`: a value of that [`WireValue`] type, and the
+///   [`Command`] it makes, written so that it is both the decoder's expression and the encoder's
+///   pattern;
+/// - `[Command::A, Command::B]`: data 0 makes `A`, 1 makes `B`;
+/// - `=> QueryVariant(response length)`: a query.
 macro_rules! command_table {
-    (@data none) => { CodeData::None };
-    (@data byte $max:literal) => { CodeData::Byte { max: $max } };
-    (@data word) => { CodeData::Word };
     (@ext v1) => { false };
     (@ext ext) => { true };
     (@len) => { None };
     (@len $len:expr) => { Some($len) };
+    (@kind) => { CodeKind::Pointer };
+    (@kind query $query:ident) => { CodeKind::Query };
+    (@kind $($command:tt)+) => { CodeKind::Command };
+    (@data) => { CodeData::None };
+    (@data query $query:ident) => { CodeData::None };
+    (@data value $ty:ty) => { <$ty as WireValue>::DATA };
+    (@data either $($a:tt)+) => { <bool as WireValue>::DATA };
+    (@has_data) => { false };
+    (@has_data $($data:tt)+) => { true };
+    (@word) => { false };
+    (@word value $ty:ty) => { matches!(<$ty as WireValue>::DATA, CodeData::Word) };
+    (@word either $a:ident) => { false };
+    (@command $lo:ident $hi:ident;) => { None };
+    (@command $lo:ident $hi:ident; value ($v:ident: $ty:ty) $c:ident $args:tt) => {
+        match <$ty as WireValue>::from_wire(match <$ty as WireValue>::DATA {
+            CodeData::Word => $hi,
+            _ => $lo as u16,
+        }) {
+            Some($v) => Some(Command::$c $args),
+            None => None,
+        }
+    };
+    (@command $lo:ident $hi:ident; either $a:ident $b:ident) => {
+        match $lo {
+            0 => Some(Command::$a),
+            1 => Some(Command::$b),
+            _ => None,
+        }
+    };
     (
         $(
             $(#[$m:meta])*
-            $code:literal $variant:ident $name:literal:
-                $kind:ident, $dk:ident $($dmax:literal)?, $pec:ident, $since:ident
+            $code:literal $variant:ident $name:literal: $since:ident
+                $(($v:ident: $ty:ty) => Command::$c:ident $args:tt)?
+                $([Command::$a:ident, Command::$b:ident])?
                 $(=> $(#[$qm:meta])* $query:ident($len:expr))?;
         )+
     ) => {
@@ -126,9 +268,12 @@ macro_rules! command_table {
             pub const TABLE: &'static [CodeInfo] = &[$(CodeInfo {
                 code: $code,
                 name: $name,
-                kind: CodeKind::$kind,
-                data: command_table!(@data $dk $($dmax)?),
-                pec: PecRule::$pec,
+                kind: command_table!(@kind $(value $v)? $(either $a)? $(query $query)?),
+                data: command_table!(@data $(value $ty)? $(either $a)? $(query $query)?),
+                pec: pec_rule(
+                    command_table!(@kind $(value $v)? $(either $a)? $(query $query)?),
+                    command_table!(@data $(value $ty)? $(either $a)? $(query $query)?),
+                ),
                 response_len: command_table!(@len $($len)?),
                 extension: command_table!(@ext $since),
             },)+];
@@ -173,8 +318,53 @@ macro_rules! command_table {
             /// byte must not turn the one into the other.
             pub const fn pec_always(self) -> bool {
                 match self {
-                    $(Code::$variant => matches!(PecRule::$pec, PecRule::Always),)+
+                    $(Code::$variant => matches!(
+                        command_table!(@data $(value $ty)? $(either $a)? $(query $query)?),
+                        CodeData::Word
+                    ),)+
                     Code::Unknown(_) => false,
+                }
+            }
+        }
+
+        /// Whether a write of `code`, a code with data, takes a word (`Some(true)`) or one byte
+        /// (`Some(false)`) in this build, by its row; `None` for every other code.
+        pub(super) fn takes_word(code: u8) -> Option<bool> {
+            match code {
+                $($code if const {
+                    (PEC_FRAMING || !command_table!(@ext $since))
+                        && command_table!(@has_data $(value $ty)? $(either $a)?)
+                } => Some(command_table!(@word $(value $ty)? $(either $a)?)),)+
+                _ => None,
+            }
+        }
+
+        /// The command a write of `code`, a code with data, makes of its data (the byte `lo`,
+        /// or the word `lo`, `hi`), by the code's row; `None` when the data is out of the
+        /// row's range. The frame is checked already ([`takes_word`]).
+        pub(super) fn command_of(code: u8, lo: u8, hi: u8) -> Option<Command> {
+            let word = u16::from_le_bytes([lo, hi]);
+            match code {
+                $($code if const { command_table!(@has_data $(value $ty)? $(either $a)?) } => {
+                    command_table!(@command lo word; $(value ($v: $ty) $c $args)? $(either $a $b)?)
+                })+
+                _ => None,
+            }
+        }
+
+        impl Command {
+            /// The bytes of this command's write, without PEC (which [`Command::pec_always`]
+            /// commands need: add it with [`Encoded::with_pec`]).
+            pub fn encode(&self) -> Encoded {
+                match *self {
+                    Command::Probe => Encoded::default(),
+                    Command::ReadPointer => Encoded::code(Raw::ReadPointer),
+                    $(
+                        $(Command::$c $args => Encoded::value($code, $v),)?
+                        $(Command::$a => Encoded::value($code, false),
+                        Command::$b => Encoded::value($code, true),)?
+                        $(Command::Select(Query::$query) => Encoded::code($code),)?
+                    )+
                 }
             }
         }
@@ -219,21 +409,9 @@ macro_rules! command_table {
             }
         }
 
-        /// The codes that take exactly one data byte (plus an optional PEC, with `ext`) in this
-        /// build.
-        pub(crate) const fn takes_one_byte(code: u8) -> bool {
-            match code {
-                $($code if const {
-                    matches!(command_table!(@data $dk $($dmax)?), CodeData::Byte { .. })
-                        && (PEC_FRAMING || !command_table!(@ext $since))
-                } => true,)+
-                _ => false,
-            }
-        }
-
         /// Each code as a `u8` constant named after its [`Code`] variant, for `match`es on the
-        /// code byte (the decoder's and the controller's), which the compiler turns into compares
-        /// (a match on [`Code`] would convert the byte first: a 32-way match).
+        /// code byte (the controller's), which the compiler turns into compares (a match on
+        /// [`Code`] would convert the byte first: a 32-way match).
         pub(crate) struct Raw;
 
         #[allow(non_upper_case_globals, dead_code)]
@@ -245,93 +423,101 @@ macro_rules! command_table {
 
 command_table! {
     /// 0x00: the read-pointer no-op Linux sends before a block read (docs/protocol.md §1).
-    0x00 ReadPointer "Read Pointer": Pointer, none, Never, v1;
+    0x00 ReadPointer "Read Pointer": v1;
     /// 0x10 Turret Rotate.
-    0x10 TurretRotate "Turret Rotate": Command, byte 200, Optional, v1;
+    0x10 TurretRotate "Turret Rotate": v1 (v: Percent) => Command::Speed(Axis::Rotate, v);
     /// 0x11 Turret Elevate.
-    0x11 TurretElevate "Turret Elevate": Command, byte 200, Optional, v1;
+    0x11 TurretElevate "Turret Elevate": v1 (v: Percent) => Command::Speed(Axis::Elevate, v);
     /// 0x12 Turret Rotate, 16-bit (**ext**, docs/protocol.md §6).
-    0x12 TurretRotate16 "Turret Rotate, 16-bit": Command, word, Always, ext;
+    0x12 TurretRotate16 "Turret Rotate, 16-bit": ext
+        (v: CentiPercent) => Command::Speed16(Axis::Rotate, v);
     /// 0x13 Turret Elevate, 16-bit (**ext**).
-    0x13 TurretElevate16 "Turret Elevate, 16-bit": Command, word, Always, ext;
+    0x13 TurretElevate16 "Turret Elevate, 16-bit": ext
+        (v: CentiPercent) => Command::Speed16(Axis::Elevate, v);
     /// 0x20 Tracks Move.
-    0x20 TracksMove "Tracks Move": Command, byte 200, Optional, v1;
+    0x20 TracksMove "Tracks Move": v1 (v: Percent) => Command::Speed(Axis::Move, v);
     /// 0x21 Tracks Turn.
-    0x21 TracksTurn "Tracks Turn": Command, byte 200, Optional, v1;
+    0x21 TracksTurn "Tracks Turn": v1 (v: Percent) => Command::Speed(Axis::Turn, v);
     /// 0x22 Tracks Move, 16-bit (**ext**).
-    0x22 TracksMove16 "Tracks Move, 16-bit": Command, word, Always, ext;
+    0x22 TracksMove16 "Tracks Move, 16-bit": ext
+        (v: CentiPercent) => Command::Speed16(Axis::Move, v);
     /// 0x23 Tracks Turn, 16-bit (**ext**).
-    0x23 TracksTurn16 "Tracks Turn, 16-bit": Command, word, Always, ext;
+    0x23 TracksTurn16 "Tracks Turn, 16-bit": ext
+        (v: CentiPercent) => Command::Speed16(Axis::Turn, v);
     /// 0x30 Laser Toggle.
-    0x30 Laser "Laser": Command, byte 1, Optional, v1;
+    0x30 Laser "Laser": v1 (on: bool) => Command::Laser(on);
     /// 0x31 IR Toggle.
-    0x31 Ir "IR": Command, byte 1, Optional, v1;
+    0x31 Ir "IR": v1 (on: bool) => Command::Ir(on);
     /// 0x32 Cannon Fire.
-    0x32 CannonFire "Cannon Fire": Command, byte 255, Optional, v1;
+    0x32 CannonFire "Cannon Fire": v1 (ms: u8) => Command::Fire { pulse_ms: ms };
     /// 0x33 Weapon Arm / Disarm (**ext**, docs/protocol.md §7).
-    0x33 Arm "Weapon Arm": Command, byte 1, Optional, ext;
+    0x33 Arm "Weapon Arm": ext (on: bool) => Command::Arm(on);
     /// 0x40 Front Lights.
-    0x40 FrontLights "Front Lights": Command, byte 2, Optional, v1;
+    0x40 FrontLights "Front Lights": v1 (m: LightMode) => Command::Light(Light::Front, m);
     /// 0x41 Rear Lights.
-    0x41 RearLights "Rear Lights": Command, byte 2, Optional, v1;
+    0x41 RearLights "Rear Lights": v1 (m: LightMode) => Command::Light(Light::Rear, m);
     /// 0x50 Select the fields of 0xE5 (**ext**, "Dynamic Telemetry").
-    0x50 TelemetrySelect "Telemetry Select": Command, word, Always, ext;
+    0x50 TelemetrySelect "Telemetry Select": ext
+        (f: response::TelemetryFields) => Command::SelectTelemetry(f);
     /// 0x60 Option: PEC mandatory (**ext**).
-    0x60 OptionPecRequired "Option: PEC mandatory": Command, byte 1, Optional, ext;
+    0x60 OptionPecRequired "Option: PEC mandatory": ext
+        (on: bool) => Command::Set(Setting::PecRequired(on));
     /// 0x61 Option: link-loss timeout (**ext**, docs/protocol.md §7).
-    0x61 OptionLinkTimeout "Option: link-loss timeout": Command, word, Always, ext;
+    0x61 OptionLinkTimeout "Option: link-loss timeout": ext
+        (t: LinkTimeout) => Command::Set(Setting::LinkTimeout(t));
     /// 0x62 Option: weapon arming required (**ext**, docs/protocol.md §7).
-    0x62 OptionArmingRequired "Option: arming required": Command, byte 1, Optional, ext;
+    0x62 OptionArmingRequired "Option: arming required": ext
+        (on: bool) => Command::Set(Setting::ArmingRequired(on));
     /// 0xE0 Get Battery.
-    0xE0 GetBattery "Get Battery": Query, none, Optional, v1
+    0xE0 GetBattery "Get Battery": v1
         => /// 0xE0, 5 bytes: see [`response::Battery`].
         Battery(response::Battery::LEN);
     /// 0xE1 Get Position.
-    0xE1 GetPosition "Get Position": Query, none, Optional, v1
+    0xE1 GetPosition "Get Position": v1
         => /// 0xE1, 4 bytes: see [`response::Position`].
         Position(response::Position::LEN);
     /// 0xE2 Get Cannon Status.
-    0xE2 GetCannonStatus "Get Cannon Status": Query, none, Optional, v1
+    0xE2 GetCannonStatus "Get Cannon Status": v1
         => /// 0xE2, 1 byte: 1 ready, 0 not.
         CannonStatus(1);
     /// 0xE3 Get GPS.
-    0xE3 GetGps "Get GPS": Query, none, Optional, v1
+    0xE3 GetGps "Get GPS": v1
         => /// 0xE3, 8 bytes: see [`response::Gps`].
         Gps(response::Gps::LEN);
     /// 0xE4 Get GPS, precise (**ext**).
-    0xE4 GetGpsPrecise "Get GPS, precise": Query, none, Optional, ext
+    0xE4 GetGpsPrecise "Get GPS, precise": ext
         => /// 0xE4 (**ext**), 15 bytes: see [`response::GpsPrecise`].
         GpsPrecise(response::GpsPrecise::LEN);
     /// 0xE5 Get Telemetry Set (**ext**).
-    0xE5 GetTelemetry "Get Telemetry Set": Query, none, Optional, ext
+    0xE5 GetTelemetry "Get Telemetry Set": ext
         => /// 0xE5 (**ext**), 3 bytes + the selected fields: see [`response::Telemetry`].
         Telemetry(response::TelemetryFields::all().response_len());
     /// 0xEF Get All Sensors.
-    0xEF GetAllSensors "Get All Sensors": Query, none, Optional, v1
+    0xEF GetAllSensors "Get All Sensors": v1
         => /// 0xEF, 16 bytes: see [`response::AllSensors`].
         AllSensors(response::AllSensors::LEN);
     /// 0xF0 Get Status.
-    0xF0 GetStatus "Get Status": Query, none, Optional, v1
+    0xF0 GetStatus "Get Status": v1
         => /// 0xF0, 1 byte; selected after reset (docs/protocol.md §1).
         Status(1);
     /// 0xF1 Get Diagnostics, ASCII (**ext**).
-    0xF1 GetDiagnostics "Get Diagnostics": Query, none, Optional, ext
+    0xF1 GetDiagnostics "Get Diagnostics": ext
         => /// 0xF1 (**ext**), 32 bytes: the code, then an ASCII summary padded with NUL.
         Diagnostics(response::DIAGNOSTICS_LEN);
     /// 0xF2 Get Version and capabilities (**ext**).
-    0xF2 GetVersion "Get Version": Query, none, Optional, ext
+    0xF2 GetVersion "Get Version": ext
         => /// 0xF2 (**ext**), 9 bytes: see [`response::Version`].
         Version(response::Version::LEN);
     /// 0xF3 Get Counters (**ext**).
-    0xF3 GetCounters "Get Counters": Query, none, Optional, ext
+    0xF3 GetCounters "Get Counters": ext
         => /// 0xF3 (**ext**), 27 bytes: see [`response::CountersReport`].
         Counters(response::CountersReport::LEN);
     /// 0xF4 Get Options (**ext**).
-    0xF4 GetOptions "Get Options": Query, none, Optional, ext
+    0xF4 GetOptions "Get Options": ext
         => /// 0xF4 (**ext**), 7 bytes: see [`response::Options`].
         Options(response::Options::LEN);
-    /// 0xFF Emergency Stop.
-    0xFF EmergencyStop "Emergency Stop": Command, byte 1, Optional, v1;
+    /// 0xFF Emergency Stop: data 0 sets the latch, 1 clears it.
+    0xFF EmergencyStop "Emergency Stop": v1 [Command::EmergencyStop, Command::Resume];
 }
 
 impl Default for Query {

@@ -1,7 +1,10 @@
 //! Decoded writes: [`Command`] (and the [`Setting`] and [`LinkTimeout`] it carries), the
 //! [`Frame`] [`super::decode`] returns, and [`Encoded`], the bytes of a write the master sends.
 
-use super::{pec, response, Axis, CentiPercent, Code, Light, LightMode, Percent, Query, MAX_FRAME};
+use super::code::WireValue;
+use super::{
+    pec, response, Axis, CentiPercent, Code, CodeData, Light, LightMode, Percent, Query, MAX_FRAME,
+};
 
 /// A controller option (**ext**, docs/protocol.md §6–7), set with 0x60–0x62.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -93,25 +96,45 @@ pub enum Command {
 impl Command {
     /// True for commands that drive an actuator (those ignored in E-stop, docs/protocol.md §3).
     pub const fn is_actuator(&self) -> bool {
-        matches!(
-            self,
+        // Every variant named: a new command is an actuator or not by decision, not by default.
+        match self {
             Command::Speed(..)
-                | Command::Speed16(..)
-                | Command::Laser(_)
-                | Command::Ir(_)
-                | Command::Fire { .. }
-                | Command::Light(..)
-                | Command::Arm(true)
-        )
+            | Command::Speed16(..)
+            | Command::Laser(_)
+            | Command::Ir(_)
+            | Command::Fire { .. }
+            | Command::Light(..)
+            | Command::Arm(true) => true,
+            Command::Probe
+            | Command::ReadPointer
+            | Command::Select(_)
+            | Command::EmergencyStop
+            | Command::Resume
+            | Command::Arm(false)
+            | Command::SelectTelemetry(_)
+            | Command::Set(_) => false,
+        }
     }
 
     /// True for writes that need a valid PEC once the PEC-mandatory option is on: everything
     /// but probes, the read pointer, queries and `FF 00` (a stop must always get through).
     pub const fn needs_pec_when_required(&self) -> bool {
-        !matches!(
-            self,
-            Command::Probe | Command::ReadPointer | Command::Select(_) | Command::EmergencyStop
-        )
+        // Every variant named, as in `is_actuator`.
+        match self {
+            Command::Probe | Command::ReadPointer | Command::Select(_) | Command::EmergencyStop => {
+                false
+            }
+            Command::Speed(..)
+            | Command::Laser(_)
+            | Command::Ir(_)
+            | Command::Fire { .. }
+            | Command::Light(..)
+            | Command::Resume
+            | Command::Speed16(..)
+            | Command::Arm(_)
+            | Command::SelectTelemetry(_)
+            | Command::Set(_) => true,
+        }
     }
 
     /// True when this command's write must carry a PEC ([`Code::pec_always`]): encode it with
@@ -121,65 +144,6 @@ impl Command {
             .as_bytes()
             .first()
             .is_some_and(|&c| Code::from(c).pec_always())
-    }
-
-    /// The bytes of this command's write, without PEC (which [`Command::pec_always`] commands
-    /// need: add it with [`Encoded::with_pec`]).
-    pub fn encode(&self) -> Encoded {
-        let (code, data): (u8, Option<u8>) = match *self {
-            Command::Probe => return Encoded::default(),
-            Command::ReadPointer => (0x00, None),
-            Command::Select(q) => (q.code(), None),
-            Command::Speed(axis, pct) => {
-                let code = match axis {
-                    Axis::Move => Code::TracksMove,
-                    Axis::Turn => Code::TracksTurn,
-                    Axis::Rotate => Code::TurretRotate,
-                    Axis::Elevate => Code::TurretElevate,
-                };
-                (code.into(), Some(pct.to_wire().raw()))
-            }
-            Command::Laser(on) => (Code::Laser.into(), Some(on as u8)),
-            Command::Ir(on) => (Code::Ir.into(), Some(on as u8)),
-            Command::Fire { pulse_ms } => (Code::CannonFire.into(), Some(pulse_ms)),
-            Command::Light(light, mode) => {
-                let code = match light {
-                    Light::Front => Code::FrontLights,
-                    Light::Rear => Code::RearLights,
-                };
-                (code.into(), Some(mode.raw()))
-            }
-            Command::EmergencyStop => (Code::EmergencyStop.into(), Some(0)),
-            Command::Resume => (Code::EmergencyStop.into(), Some(1)),
-            Command::Speed16(axis, value) => {
-                let code = match axis {
-                    Axis::Move => Code::TracksMove16,
-                    Axis::Turn => Code::TracksTurn16,
-                    Axis::Rotate => Code::TurretRotate16,
-                    Axis::Elevate => Code::TurretElevate16,
-                };
-                return Encoded::with16(code.into(), value.get() as u16);
-            }
-            Command::Arm(on) => (Code::Arm.into(), Some(on as u8)),
-            Command::SelectTelemetry(fields) => {
-                return Encoded::with16(Code::TelemetrySelect.into(), fields.bits());
-            }
-            Command::Set(Setting::PecRequired(on)) => {
-                (Code::OptionPecRequired.into(), Some(on as u8))
-            }
-            Command::Set(Setting::ArmingRequired(on)) => {
-                (Code::OptionArmingRequired.into(), Some(on as u8))
-            }
-            Command::Set(Setting::LinkTimeout(t)) => {
-                return Encoded::with16(Code::OptionLinkTimeout.into(), t.millis());
-            }
-        };
-        let mut out = Encoded::default();
-        out.push(code);
-        if let Some(d) = data {
-            out.push(d);
-        }
-        out
     }
 }
 
@@ -191,12 +155,22 @@ pub struct Encoded {
 }
 
 impl Encoded {
-    fn with16(code: u8, value: u16) -> Encoded {
+    /// The write of a code alone.
+    pub(super) fn code(code: u8) -> Encoded {
         let mut out = Encoded::default();
-        let [lo, hi] = value.to_le_bytes();
         out.push(code);
+        out
+    }
+
+    /// The write of a code and its data: one byte, or a little-endian word
+    /// ([`WireValue::DATA`]).
+    pub(super) fn value<T: WireValue>(code: u8, value: T) -> Encoded {
+        let mut out = Encoded::code(code);
+        let [lo, hi] = value.to_wire().to_le_bytes();
         out.push(lo);
-        out.push(hi);
+        if matches!(T::DATA, CodeData::Word) {
+            out.push(hi);
+        }
         out
     }
 

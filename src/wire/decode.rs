@@ -1,14 +1,16 @@
-//! Decoding one write into a [`Frame`]: [`decode`], with the PEC check and the fused protocol-v1
-//! check the controller of a v1 build obeys from ([`check_v1`], [`v1_command`]).
+//! Decoding one write into a [`Frame`]: [`decode`], which takes each code's data type and
+//! command from the command table (`code.rs`) and its frame checks (length, PEC) from here; and
+//! the fused protocol-v1 check the controller of a v1 build obeys from ([`check_v1`],
+//! [`v1_command`]).
 
-use super::code::{takes_one_byte, Raw};
+#[cfg(not(feature = "ext"))]
+use super::code::Raw;
+use super::code::{command_of, takes_word};
 #[cfg(not(feature = "ext"))]
 use super::ErrorCode;
-use super::{
-    pec, Axis, Command, DecodeError, Frame, Light, LightMode, Query, WireScale, PEC_FRAMING,
-};
-#[cfg(feature = "ext")]
-use super::{response, CentiPercent, LinkTimeout, Setting};
+#[cfg(not(feature = "ext"))]
+use super::Light;
+use super::{pec, Command, DecodeError, Frame, Query, PEC_FRAMING};
 
 /// Checks the optional PEC byte of a frame whose payload is `bytes[..payload]`.
 fn check_pec(address: u8, bytes: &[u8], payload: usize) -> Result<bool, DecodeError> {
@@ -25,58 +27,6 @@ fn check_pec(address: u8, bytes: &[u8], payload: usize) -> Result<bool, DecodeEr
     }
 }
 
-#[cfg(feature = "ext")]
-/// The codes whose data is a little-endian `u16`/`i16` (**ext**, [`CodeData::Word`](super::CodeData::Word)):
-/// `[code, lo, hi, pec]`, the PEC not optional ([`Code::pec_always`](super::Code::pec_always)).
-/// `None` for every other code.
-fn decode16(address: u8, code: u8, bytes: &[u8]) -> Option<Result<Frame, DecodeError>> {
-    let axis = match code {
-        Raw::TurretRotate16 | Raw::TurretElevate16 | Raw::TracksMove16 | Raw::TracksTurn16 => {
-            Some(axis_of(code))
-        }
-        Raw::TelemetrySelect | Raw::OptionLinkTimeout => None,
-        _ => return None,
-    };
-    // Always with their PEC: `[code, lo, hi]` alone would be what a one-bit error in the code
-    // byte makes of a PEC-protected one-data-byte write such as `[0x20, 150, pec]`.
-    let len = bytes.len();
-    let pec = match len {
-        3 => Err(DecodeError::PecMissing { code }),
-        4 => check_pec(address, bytes, 3),
-        _ => Err(DecodeError::WrongLength { code, len }),
-    };
-    Some(pec.and_then(|pec| {
-        let lo = bytes.get(1).copied().unwrap_or(0);
-        let hi = bytes.get(2).copied().unwrap_or(0);
-        let data = u16::from_le_bytes([lo, hi]);
-        let out_of_range = DecodeError::OutOfRange { code, data };
-        let command = match axis {
-            Some(axis) => CentiPercent::new(data as i16)
-                .map(|v| Command::Speed16(axis, v))
-                .ok_or(out_of_range)?,
-            None if code == Raw::TelemetrySelect => response::TelemetryFields::from_bits(data)
-                .map(Command::SelectTelemetry)
-                .ok_or(out_of_range)?,
-            None => LinkTimeout::from_millis(data)
-                .map(|t| Command::Set(Setting::LinkTimeout(t)))
-                .ok_or(out_of_range)?,
-        };
-        Ok(Frame { command, pec })
-    }))
-}
-
-/// The axis of a speed code: bit 0 is Move/Rotate (0) or Turn/Elevate (1), bit 4 the turret
-/// (0x1x) or the tracks (0x2x). Arithmetic, not a `match` on the code (a lookup table, which on
-/// AVR sits in SRAM).
-const fn axis_of(code: u8) -> Axis {
-    match (code & 1) | ((code >> 3) & 2) {
-        0 => Axis::Move,
-        1 => Axis::Turn,
-        2 => Axis::Rotate,
-        _ => Axis::Elevate,
-    }
-}
-
 /// Decodes one write received at `address` (docs/protocol.md §1–2, §5).
 ///
 /// Without the `ext` feature only protocol v1 decodes: the spec's codes, without PEC framing
@@ -90,9 +40,9 @@ const fn axis_of(code: u8) -> Axis {
 /// assert!(decode(0x08, &[0x20, 201]).is_err());
 /// ```
 pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
-    // On the code byte itself, not a `Code` (its conversion from `u8` is a 32-way match: about
-    // 400 B of flash on AVR).
-    let Some((&code, rest)) = bytes.split_first() else {
+    // On the code byte itself, not a `Code` (its conversion from `u8` is a 32-way match:
+    // about 400 B of flash on AVR).
+    let Some(&code) = bytes.first() else {
         return Ok(Frame {
             command: Command::Probe,
             pec: false,
@@ -100,15 +50,14 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
     };
     let len = bytes.len();
     let wrong_length = DecodeError::WrongLength { code, len };
-    if code == Raw::ReadPointer {
+    if code == 0 {
         // The read pointer.
-        return if len == 1 {
-            Ok(Frame {
+        return match len {
+            1 => Ok(Frame {
                 command: Command::ReadPointer,
                 pec: false,
-            })
-        } else {
-            Err(wrong_length)
+            }),
+            _ => Err(wrong_length),
         };
     }
     if let Some(query) = Query::accepted(code) {
@@ -123,57 +72,40 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
             pec,
         });
     }
-    #[cfg(feature = "ext")]
-    if let Some(result) = decode16(address, code, bytes) {
-        return result;
-    }
-    // Protocol v1 only: the extension codes are as unknown as any other.
-    if !takes_one_byte(code) {
+    let Some(word) = takes_word(code) else {
         return Err(DecodeError::UnknownCode(code));
+    };
+    let pec = frame_pec(address, bytes, word)?;
+    let lo = bytes.get(1).copied().unwrap_or(0);
+    let hi = if word {
+        bytes.get(2).copied().unwrap_or(0)
+    } else {
+        0
+    };
+    match command_of(code, lo, hi) {
+        Some(command) => Ok(Frame { command, pec }),
+        None => Err(DecodeError::OutOfRange {
+            code,
+            data: u16::from_le_bytes([lo, hi]),
+        }),
     }
-    // Every other known code takes exactly one data byte, plus an optional PEC (`ext`).
-    let pec = match len {
-        2 => false,
-        3 if PEC_FRAMING => check_pec(address, bytes, 2)?,
-        _ => return Err(wrong_length),
-    };
-    let data = rest.first().copied().unwrap_or(0);
-    let out_of_range = DecodeError::OutOfRange {
-        code,
-        data: data as u16,
-    };
-    let switch = |f: fn(bool) -> Command| match data {
-        0 => Ok(f(false)),
-        1 => Ok(f(true)),
-        _ => Err(out_of_range),
-    };
-    let command = match code {
-        Raw::TurretRotate | Raw::TurretElevate | Raw::TracksMove | Raw::TracksTurn => {
-            WireScale::new(data)
-                .map(|w| Command::Speed(axis_of(code), w.to_percent()))
-                .ok_or(out_of_range)?
-        }
-        Raw::Laser => switch(Command::Laser)?,
-        Raw::Ir => switch(Command::Ir)?,
-        Raw::CannonFire => Command::Fire { pulse_ms: data },
-        Raw::FrontLights | Raw::RearLights => LightMode::from_raw(data)
-            .map(|m| Command::Light(light_of(code), m))
-            .ok_or(out_of_range)?,
-        Raw::EmergencyStop => match data {
-            0 => Command::EmergencyStop,
-            1 => Command::Resume,
-            _ => return Err(out_of_range),
-        },
-        #[cfg(feature = "ext")]
-        Raw::Arm => switch(Command::Arm)?,
-        #[cfg(feature = "ext")]
-        Raw::OptionPecRequired => switch(|on| Command::Set(Setting::PecRequired(on)))?,
-        #[cfg(feature = "ext")]
-        Raw::OptionArmingRequired => switch(|on| Command::Set(Setting::ArmingRequired(on)))?,
-        // `takes_one_byte` let no other code through.
-        _ => return Err(DecodeError::UnknownCode(code)),
-    };
-    Ok(Frame { command, pec })
+}
+
+/// Checks the frame of a write `[code, d]` (`word` false: a PEC may follow, with `ext`) or
+/// `[code, lo, hi, pec]` (`word`: the PEC not optional, [`Code::pec_always`](super::Code::pec_always)):
+/// whether it carried a PEC.
+fn frame_pec(address: u8, bytes: &[u8], word: bool) -> Result<bool, DecodeError> {
+    let code = bytes.first().copied().unwrap_or(0);
+    let len = bytes.len();
+    match (word, len) {
+        (false, 2) => Ok(false),
+        (false, 3) if PEC_FRAMING => check_pec(address, bytes, 2),
+        // `[code, lo, hi]` alone would be what a one-bit error in the code byte makes of a
+        // PEC-protected one-data-byte write such as `[0x20, 150, pec]`.
+        (true, 3) => Err(DecodeError::PecMissing { code }),
+        (true, 4) => check_pec(address, bytes, 3),
+        _ => Err(DecodeError::WrongLength { code, len }),
+    }
 }
 
 /// Checks a protocol-v1 write as [`decode`] does without the `ext` feature, but leaves it as its
@@ -245,33 +177,22 @@ pub(crate) fn check_v1(bytes: &[u8], len: u8) -> Result<(u8, u8), (ErrorCode, De
 /// for the empty write.
 #[cfg(not(feature = "ext"))]
 pub(crate) fn v1_command(code: u8, data: u8, probe: bool) -> Command {
-    let on = data != 0;
-    match code {
-        Raw::ReadPointer if probe => Command::Probe,
-        Raw::ReadPointer => Command::ReadPointer,
-        Raw::TurretRotate | Raw::TurretElevate | Raw::TracksMove | Raw::TracksTurn => {
-            match WireScale::new(data) {
-                Some(w) => Command::Speed(axis_of(code), w.to_percent()),
-                None => Command::Probe,
-            }
-        }
-        Raw::Laser => Command::Laser(on),
-        Raw::Ir => Command::Ir(on),
-        Raw::CannonFire => Command::Fire { pulse_ms: data },
-        Raw::FrontLights | Raw::RearLights => match LightMode::from_raw(data) {
-            Some(m) => Command::Light(light_of(code), m),
-            None => Command::Probe,
-        },
-        Raw::EmergencyStop if on => Command::Resume,
-        Raw::EmergencyStop => Command::EmergencyStop,
-        _ => match Query::accepted(code) {
-            Some(q) => Command::Select(q),
-            None => Command::Probe,
-        },
+    // The write as `decode` takes it: the read pointer alone, any other code with the byte
+    // `check_v1` kept (a query ignores it).
+    let len = match (probe, code) {
+        (true, _) => 0,
+        (false, Raw::ReadPointer) => 1,
+        _ => 2,
+    };
+    let write = [code, data];
+    match decode(0, write.get(..len).unwrap_or(&[])) {
+        Ok(frame) => frame.command,
+        Err(_) => Command::Probe,
     }
 }
 
 /// The light of a light code: bit 0 is front (0) or rear (1).
+#[cfg(not(feature = "ext"))]
 pub(crate) const fn light_of(code: u8) -> Light {
     if code & 1 == 0 {
         Light::Front

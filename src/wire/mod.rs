@@ -2,7 +2,7 @@
 //! byte and the PEC. Nothing here holds state.
 //!
 //! Every code of the protocol is one row of one table, in `code.rs`: [`Code`], [`Query`], the
-//! table as data ([`Code::TABLE`]) and the code sets the decoder checks derive from it.
+//! table as data ([`Code::TABLE`]), [`decode`] and [`Command::encode`] derive from it.
 //!
 //! # Guarantees
 //!
