@@ -616,7 +616,8 @@ impl Query {
 }
 
 // The hand-tuned conversions agree with the table, for every byte: a row added to the table
-// fails the build here until they know it.
+// fails the build here until they know it (`Query::from_code`, `Query::accepted` and, without
+// `ext`, the fused v1 check's limits).
 const _: () = {
     let mut b = 0;
     while b <= u8::MAX as usize {
@@ -640,6 +641,29 @@ const _: () = {
         match Query::accepted(code) {
             Some(q) => assert!(is_query && in_build && q as u8 == code),
             None => assert!(!(is_query && in_build)),
+        }
+        // The fused protocol-v1 check's limits (`decode::v1_limits`) are the table's.
+        #[cfg(not(feature = "ext"))]
+        {
+            let expected = match row {
+                Some(r) if r.in_this_build() => match (r.kind, r.data) {
+                    (CodeKind::Pointer, _) => Some((0, 0, 1)),
+                    (CodeKind::Query, _) => Some((u8::MAX, 1, 2)),
+                    (_, CodeData::Byte { max }) => Some((max, 2, 2)),
+                    _ => None,
+                },
+                _ => None,
+            };
+            match (expected, super::decode::v1_limits(code)) {
+                (None, None) => {}
+                (Some(e), Some(got)) => {
+                    assert!(
+                        e.0 == got.0 && e.1 == got.1 && e.2 == got.2,
+                        "v1_limits: a row"
+                    )
+                }
+                _ => panic!("v1_limits: a code the table has or has not in protocol v1"),
+            }
         }
         b += 1;
     }

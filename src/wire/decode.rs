@@ -108,6 +108,41 @@ fn frame_pec(address: u8, bytes: &[u8], word: bool) -> Result<bool, DecodeError>
     }
 }
 
+/// For a protocol-v1 code, the largest data byte a write of it takes and its shortest and
+/// longest lengths, `(max, min_len, max_len)`: the read pointer alone (or the empty write, a
+/// probe); a command's one data byte up to its row's largest value; a query's code alone or with
+/// a byte it ignores (255: any). No PEC byte in protocol v1 (PEC framing is an extension).
+/// `None` for a code protocol v1 does not define.
+///
+/// Worked out from the code's nibbles, not a `match` that lists the codes (on AVR: no lookup
+/// table in SRAM, and fewer compares); the build checks it against the command table for
+/// every byte (`code.rs`), so a v1 row it does not know fails to compile.
+#[cfg(not(feature = "ext"))]
+pub(crate) const fn v1_limits(code: u8) -> Option<(u8, u8, u8)> {
+    // Queries (0xE0..=0xFE here) take their code alone, everything else a data byte.
+    let min_len = if code.wrapping_add(1) > 0xE0 { 1 } else { 2 };
+    let max = match code {
+        Raw::ReadPointer => return Some((0, 0, 1)),
+        // The queries of protocol v1 ([`Query::accepted`]), and the fire pulse: any byte.
+        Raw::GetBattery..=Raw::GetGps | Raw::GetAllSensors | Raw::GetStatus | Raw::CannonFire => {
+            u8::MAX
+        }
+        Raw::EmergencyStop => 1,
+        // The pairs 0x10/0x11, 0x20/0x21 (the axes: 200), 0x30/0x31 (1), 0x40/0x41 (2): worked
+        // out from the high nibble.
+        _ if code.wrapping_sub(0x10) & 0xCE == 0 => {
+            let pair = code.wrapping_sub(0x10) >> 4;
+            if pair < 2 {
+                200
+            } else {
+                pair - 1
+            }
+        }
+        _ => return None,
+    };
+    Some((max, min_len, 2))
+}
+
 /// Checks a protocol-v1 write as [`decode`] does without the `ext` feature, but leaves it as its
 /// code and data byte: the controller of such a build obeys those directly, with no
 /// [`Command`] built and matched again (flash on AVR). `bytes` are the bytes kept of a write of
@@ -130,35 +165,10 @@ pub(crate) fn check_v1(bytes: &[u8], len: u8) -> Result<(u8, u8), (ErrorCode, De
             len: len as usize,
         },
     ));
-    // The largest data byte the code takes (255: any; a query's is ignored or its PEC). Ranges
-    // shared by the codes: one compare for all of them below.
-    let max = match code {
-        // The read pointer (or the probe): no data, no PEC.
-        Raw::ReadPointer => {
-            return if len <= 1 { Ok((0, 0)) } else { wrong_length };
-        }
-        // The queries of protocol v1 ([`Query::accepted`]): [q], [q, x] (x ignored, or a PEC:
-        // indistinguishable), [q, x, pec]; and the fire pulse, any length.
-        Raw::GetBattery..=Raw::GetGps | Raw::GetAllSensors | Raw::GetStatus | Raw::CannonFire => {
-            u8::MAX
-        }
-        Raw::EmergencyStop => 1,
-        // The pairs 0x10/0x11, 0x20/0x21 (the axes: 200), 0x30/0x31 (1), 0x40/0x41 (2): worked
-        // out from the high nibble (no compare a code, and no lookup table in SRAM).
-        _ if code.wrapping_sub(0x10) & 0xCE == 0 => {
-            let pair = code.wrapping_sub(0x10) >> 4;
-            if pair < 2 {
-                200
-            } else {
-                pair - 1
-            }
-        }
-        _ => return Err((ErrorCode::UnknownCode, DecodeError::UnknownCode(code))),
+    let Some((max, min_len, max_len)) = v1_limits(code) else {
+        return Err((ErrorCode::UnknownCode, DecodeError::UnknownCode(code)));
     };
-    // Queries (0xE0..=0xFE here) take their code alone, everything else a data byte; no PEC
-    // byte in protocol v1 (PEC framing is an extension).
-    let min_len = if code.wrapping_add(1) > 0xE0 { 1 } else { 2 };
-    if len > 2 || len < min_len {
+    if len > max_len || len < min_len {
         return wrong_length;
     }
     if data > max {
