@@ -4,6 +4,16 @@
 //! Every code of the protocol is one row of one table, in `code.rs`: [`Code`], [`Query`], the
 //! table as data ([`Code::TABLE`]), [`decode`] and [`Command::encode`] derive from it.
 //!
+//! # Adding a command
+//!
+//! A command is one row of that table: its code, its name, v1 or extension, the type of its
+//! data (which gives the range and the encoding) and the [`Command`] it makes. A command of a
+//! new kind is also a new [`Command`] variant; the compiler then names every place that must
+//! decide about it: the controller's dispatch, [`Command::is_actuator`] (ignored in E-stop or
+//! not) and [`Command::needs_pec_when_required`]. The tests check the tables of
+//! docs/protocol.md and the README against the rows. Protocol v1 is the spec's fixed set, so a
+//! new command is an extension.
+//!
 //! # Guarantees
 //!
 //! No function in this module panics, on any input: decoding takes any `&[u8]` and returns a
