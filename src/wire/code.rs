@@ -227,18 +227,18 @@ macro_rules! command_table {
     (@word) => { false };
     (@word value $ty:ty) => { matches!(<$ty as WireValue>::DATA, CodeData::Word) };
     (@word either $a:ident) => { false };
-    (@command $lo:ident $hi:ident;) => { None };
-    (@command $lo:ident $hi:ident; value ($v:ident: $ty:ty) $c:ident $args:tt) => {
+    (@command $byte:ident $word:ident;) => { None };
+    (@command $byte:ident $word:ident; value ($v:ident: $ty:ty) $c:ident $args:tt) => {
         match <$ty as WireValue>::from_wire(match <$ty as WireValue>::DATA {
-            CodeData::Word => $hi,
-            _ => $lo as u16,
+            CodeData::Word => $word,
+            _ => $byte as u16,
         }) {
             Some($v) => Some(Command::$c $args),
             None => None,
         }
     };
-    (@command $lo:ident $hi:ident; either $a:ident $b:ident) => {
-        match $lo {
+    (@command $byte:ident $word:ident; either $a:ident $b:ident) => {
+        match $byte {
             0 => Some(Command::$a),
             1 => Some(Command::$b),
             _ => None,
