@@ -202,6 +202,12 @@ fn wr(h: &mut Hull<Board>, now: Instant, bytes: &[u8], n: usize) -> Vec<u8> {
 }
 
 /// Ticks every millisecond from `from` to `to` inclusive, across the wrap.
+/// The target speed of an axis, in percent.
+#[cfg(feature = "ext")]
+fn target(h: &Hull<Board>, axis: crate::wire::Axis) -> i8 {
+    h.controller().motion().target(axis).get()
+}
+
 fn run(h: &mut Hull<Board>, from: u32, to: u32) {
     for dt in 0..=to.wrapping_sub(from) {
         h.tick(t(from.wrapping_add(dt)));
@@ -243,13 +249,7 @@ fn link_loss_to_the_millisecond_across_the_wrap() {
     h.tick(t(start.wrapping_add(500)));
     assert!(h.controller().options().link_lost);
     assert!(!h.hw().out[Output::Ir.index()], "IR off at once");
-    assert_eq!(
-        h.controller()
-            .motion()
-            .target(crate::wire::Axis::Move)
-            .get(),
-        0
-    );
+    assert_eq!(target(&h, crate::wire::Axis::Move), 0);
     assert_eq!(
         h.controller().motion().speed(Motor::Left).get(),
         95,
@@ -263,13 +263,7 @@ fn link_loss_to_the_millisecond_across_the_wrap() {
         !h.controller().options().link_lost,
         "the next valid frame restores it"
     );
-    assert_eq!(
-        h.controller()
-            .motion()
-            .target(crate::wire::Axis::Move)
-            .get(),
-        50
-    );
+    assert_eq!(target(&h, crate::wire::Axis::Move), 50);
 }
 
 /// After a long silence, a link timeout counts from the frame that sets it: no loss at once.
@@ -316,30 +310,12 @@ fn arming_gates_fire_and_laser() {
 fn sixteen_bit_speed() {
     let mut h = hull();
     h.write(t(1), &pec(&[0x22, 0x88, 0x13])); // +5000 = 50.00 %
-    assert_eq!(
-        h.controller()
-            .motion()
-            .target(crate::wire::Axis::Move)
-            .get(),
-        50
-    );
+    assert_eq!(target(&h, crate::wire::Axis::Move), 50);
     h.write(t(1), &pec(&[0x13, 0x0C, 0xFE])); // -500 = -5.00 %
-    assert_eq!(
-        h.controller()
-            .motion()
-            .target(crate::wire::Axis::Elevate)
-            .get(),
-        -5
-    );
+    assert_eq!(target(&h, crate::wire::Axis::Elevate), -5);
     h.write(t(1), &pec(&[0x22, 0x11, 0x27])); // 10001: out of range
     assert_eq!(h.controller().last_error(), ErrorCode::OutOfRange);
-    assert_eq!(
-        h.controller()
-            .motion()
-            .target(crate::wire::Axis::Move)
-            .get(),
-        50
-    );
+    assert_eq!(target(&h, crate::wire::Axis::Move), 50);
 }
 
 #[test]
