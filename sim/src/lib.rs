@@ -16,9 +16,11 @@
 //!   language is described in `examples/virtual_hull.rs` (`cargo doc --example
 //!   virtual_hull`); `examples/scripts/*.hull` are the shipped scripts, each with the output
 //!   it must print.
-//! - [`run`] (with the `ext` feature): [`run::Sim`], the script runner that plays a parsed
-//!   script on the hull with a simulated millisecond clock, and [`run::run`] to parse and play
-//!   a whole script.
+//! - [`play`]: the script runner every player shares: [`play::Bench`], a board a script plays
+//!   on (its primitives only), and [`play::play`], which plays a parsed script on one and
+//!   writes what each line prints.
+//! - [`run`] (with the `ext` feature): [`run::Sim`], the host model, the hull with a simulated
+//!   millisecond clock as a bench, and [`run::run`] to parse and play a whole script on it.
 //! - [`plot`]: a recorded run as an SVG picture.
 //! - [`json`]: a parsed script as JSON, for players that cannot link this crate (the RP2040
 //!   emulation harness, in JavaScript); the `hull-script-json` binary prints it.
@@ -31,6 +33,7 @@
 
 pub mod board;
 pub mod json;
+pub mod play;
 pub mod plot;
 pub mod recorder;
 #[cfg(feature = "ext")]

@@ -1,16 +1,17 @@
-//! The script runner: [`Sim`], the hull on a [`SimBoard`] with a simulated millisecond clock,
-//! plays parsed [`Cmd`]s and prints what they print; [`run`], [`run_noting`] and [`run_with`]
-//! parse and play a whole script. It needs the controller's `ext` feature (the rejection
-//! notes read its counters).
+//! The host model: [`Sim`], the hull on a [`SimBoard`] with a simulated millisecond clock, is a
+//! [`Bench`] the shared runner ([`crate::play`]) plays parsed [`Cmd`]s on; [`run`],
+//! [`run_noting`] and [`run_with`] parse and play a whole script. It needs the controller's
+//! `ext` feature (the rejection notes read its counters).
 
 use std::io::{self, Write};
 
 use hull_controller::hw::ResetCause;
 use hull_controller::target::{BusEvent, Direction};
-use hull_controller::wire::response::Position;
+use hull_controller::wire::response::{Gps, Position};
 use hull_controller::{Config, Hull, Instant};
 
 use crate::board::SimBoard;
+use crate::play::{Bench, BusError, Player};
 use crate::plot::Sample;
 use crate::script::{parse, Cmd, PecMode, ScriptError};
 
@@ -24,7 +25,8 @@ pub struct Sim {
     hull: Hull<SimBoard>,
     now: u32,
     booted: bool,
-    pec: PecMode,
+    /// The shared runner's state (the master's PEC).
+    player: Player,
     /// Frames the controller rejected since the last [`Sim::take_rejections`].
     rejections: Vec<String>,
     /// Bytes of the last read's response and PEC that it did not read.
@@ -55,7 +57,7 @@ impl Sim {
             hull,
             now: 0,
             booted: false,
-            pec: PecMode::default(),
+            player: Player::default(),
             rejections: Vec::new(),
             short: 0,
             elapsed: 0,
@@ -70,7 +72,7 @@ impl Sim {
 
     /// The master's PEC, as the last `pec` line set it.
     pub fn pec(&self) -> PecMode {
-        self.pec
+        self.player.pec()
     }
 
     /// True once the hull has powered on.
@@ -251,35 +253,64 @@ impl Sim {
         out
     }
 
-    /// Runs one command, printing what it prints to `out`.
+    /// Runs one command with the shared runner ([`Player::exec`]), printing what it prints to
+    /// `out`.
     pub fn exec(&mut self, cmd: &Cmd, out: &mut dyn Write) -> io::Result<()> {
-        if !cmd.is_set() && !matches!(cmd, Cmd::Echo(_) | Cmd::Pec(_)) {
-            self.boot();
-        }
-        match cmd {
-            Cmd::Echo(text) => writeln!(out, "{text}")?,
-            Cmd::RunMs(n) => self.run_ms(*n),
-            Cmd::Write(bytes) => self.write(&self.pec.frame(bytes)),
-            Cmd::Read(n) => {
-                let got = self.read(self.pec.read_len(*n));
-                let reply = self.pec.reply_after(None, &got, self.short);
-                writeln!(out, "{reply}")?;
-            }
-            Cmd::WriteRead(bytes, n) => {
-                let written = self.pec.frame(bytes);
-                let got = self.write_read(&written, self.pec.read_len(*n));
-                let reply = self.pec.reply_after(Some(&written), &got, self.short);
-                writeln!(out, "{reply}")?;
-            }
-            Cmd::BatteryRaw(n) => self.board_mut().battery_raw = Some(*n),
-            Cmd::Position(x, y) => self.board_mut().position = Some(Position { x: *x, y: *y }),
-            Cmd::Gps(g) => self.board_mut().gps = Some(*g),
-            Cmd::ClockMs(ms) => self.set_clock(*ms),
-            Cmd::Outputs => writeln!(out, "{}", self.board().outputs_line())?,
-            Cmd::Pec(on) => self.pec = PecMode { on: *on },
-        }
+        let mut player = self.player;
+        let done = player.exec(self, cmd, out);
+        self.player = player;
         self.sample();
+        done
+    }
+}
+
+/// The host model as a script's board: every primitive, the host-only settings too.
+impl Bench for Sim {
+    fn run_ms(&mut self, ms: u32) -> io::Result<()> {
+        Sim::run_ms(self, ms);
         Ok(())
+    }
+
+    fn write(&mut self, bytes: &[u8]) -> io::Result<Result<(), BusError>> {
+        Sim::write(self, bytes);
+        Ok(Ok(()))
+    }
+
+    fn read(&mut self, n: usize) -> io::Result<Result<Vec<u8>, BusError>> {
+        Ok(Ok(Sim::read(self, n)))
+    }
+
+    fn write_read(&mut self, bytes: &[u8], n: usize) -> io::Result<Result<Vec<u8>, BusError>> {
+        Ok(Ok(Sim::write_read(self, bytes, n)))
+    }
+
+    fn read_short(&self) -> usize {
+        self.short
+    }
+
+    fn outputs(&mut self) -> io::Result<String> {
+        self.boot();
+        Ok(self.board().outputs_line())
+    }
+
+    fn battery_raw(&mut self, raw: u16) -> io::Result<()> {
+        self.board_mut().battery_raw = Some(raw);
+        Ok(())
+    }
+
+    fn clock_ms(&mut self, ms: u32) -> io::Result<bool> {
+        self.set_clock(ms);
+        Ok(true)
+    }
+
+    fn position(&mut self, x: i16, y: i16) -> io::Result<bool> {
+        self.board_mut().position = Some(Position { x, y });
+        Ok(true)
+    }
+
+    fn gps(&mut self, gps: &Gps) -> io::Result<bool> {
+        self.board_mut().gps = Some(*gps);
+        Ok(true)
     }
 }
 

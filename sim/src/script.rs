@@ -1,8 +1,8 @@
 //! The `.hull` bus-script language: [`parse`] checks a whole script (a bad line is a
 //! [`ScriptError`] naming its line number), [`PecMode`] is the master's SMBus PEC as `pec on`
-//! / `pec off` set it, and [`format_read`] prints a read. The runner that plays a parsed
-//! script on the controller is [`crate::run`]; the emulation harnesses play the same
-//! [`Cmd`]s on the firmware. The language is described in `examples/virtual_hull.rs`.
+//! / `pec off` set it, and [`format_read`] prints a read. The runner that plays parsed
+//! [`Cmd`]s is [`crate::play`], on the host model (`run::Sim`) and on the emulation harnesses'
+//! firmware alike. The language is described in `examples/virtual_hull.rs`.
 
 use std::fmt;
 
@@ -51,16 +51,6 @@ pub enum Cmd {
     Outputs,
     /// `pec on` / `pec off`: the master's SMBus PEC from then on (see [`PecMode`]).
     Pec(bool),
-}
-
-impl Cmd {
-    /// True for the `set` commands: before the hull powers on they configure the board.
-    pub fn is_set(&self) -> bool {
-        matches!(
-            self,
-            Cmd::BatteryRaw(_) | Cmd::Position(..) | Cmd::Gps(_) | Cmd::ClockMs(_)
-        )
-    }
 }
 
 /// The longest read one line may ask for.
