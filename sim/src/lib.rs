@@ -21,9 +21,12 @@
 //!   writes what each line prints.
 //! - [`run`] (with the `ext` feature): [`run::Sim`], the host model, the hull with a simulated
 //!   millisecond clock as a bench, and [`run::run`] to parse and play a whole script on it.
+//! - [`plan`]: a script in two passes for a player that cannot link this crate: the steps it
+//!   needs ([`plan::Recorder`]), then its output from their outcomes ([`plan::Replay`]).
 //! - [`plot`]: a recorded run as an SVG picture.
-//! - [`json`]: a parsed script as JSON, for players that cannot link this crate (the RP2040
-//!   emulation harness, in JavaScript); the `hull-script-json` binary prints it.
+//! - [`json`]: a parsed script, and the two passes of [`plan`], as JSON, for players that
+//!   cannot link this crate (the RP2040 emulation harness, in JavaScript); the
+//!   `hull-script-json` binary prints them.
 //!
 //! The crate depends on `hull-controller` without its default features: the build that uses
 //! it decides (the library's own `cargo test --no-default-features` stays a protocol v1
@@ -33,6 +36,7 @@
 
 pub mod board;
 pub mod json;
+pub mod plan;
 pub mod play;
 pub mod plot;
 pub mod recorder;

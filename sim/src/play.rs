@@ -7,7 +7,8 @@
 //! ([`PecMode`]) frames the writes and lengthens the reads, a read prints `< …` and, with PEC
 //! on, its verdict, a transaction the bus did not complete prints `# bus error: …`, and a
 //! host-only setting the board does not have prints `# skipped (host only): …`. The host model
-//! (`run::Sim`, with the `ext` feature) and the simavr harness's firmware are benches.
+//! (`run::Sim`, with the `ext` feature), the simavr harness's firmware and the RP2040
+//! emulation (through [`crate::plan`]) are benches.
 
 use std::fmt;
 use std::io::{self, Write};
