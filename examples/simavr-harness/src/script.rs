@@ -1,8 +1,9 @@
 //! Plays a virtual-hull script (`examples/scripts/*.hull`) against the emulated firmware and
 //! prints what the host interpreter prints, so the two outputs can be compared byte for byte.
 //!
-//! The parser is the host's own (`hull_sim::script`, the simulation crate), so both read the
-//! same language.
+//! The parser and the runner are the host's own (`hull_sim::script` and `hull_sim::play`, the
+//! simulation crate), so both read the same language and print it the same way: [`Runner`]
+//! is only the board's part, a `hull_sim::play::Bench`.
 //!
 //! # Time
 //!
@@ -33,6 +34,7 @@
 
 use crate::avr::I2cError;
 use crate::hull::Hull;
+use hull_sim::play::{play, Bench, BusError};
 use std::io::{self, Write};
 
 /// The host's script language (`hull_sim::script`), for the master's PEC rules.
@@ -76,8 +78,6 @@ pub struct Runner<'a> {
     /// Script time in ms.
     pub t: u64,
     settled_for: Option<u64>,
-    /// The master's PEC, as `pec on` / `pec off` set it (the host's own rules).
-    pec: host::PecMode,
     /// Lines that did not fit in their millisecond (see [`Late`]).
     pub late: Vec<Late>,
     line: usize,
@@ -94,7 +94,6 @@ impl<'a> Runner<'a> {
             hull,
             t: 0,
             settled_for: None,
-            pec: host::PecMode::default(),
             late: Vec::new(),
             line: 0,
         }
@@ -140,81 +139,70 @@ impl<'a> Runner<'a> {
         }
     }
 
-    /// Runs one command, writing what it prints to `out`.
-    pub fn exec(&mut self, cmd: &Cmd, out: &mut dyn Write) -> io::Result<()> {
-        let r = self.exec_inner(cmd, out);
-        // the firmware's clock runs again between lines (no cycles pass in between when
-        // `run` plays them)
+    /// Runs a timed primitive (`f` reaches the line's millisecond itself): the firmware's clock
+    /// runs again after it (no cycles pass before the next line holds it), and the line is
+    /// recorded as late if its work did not fit in its millisecond.
+    fn timed<T>(&mut self, f: impl FnOnce(&mut Self) -> Result<T, I2cError>) -> io::Result<T> {
+        let r = f(self);
         self.hull.avr.release_clock();
-        r?;
-        if matches!(
-            cmd,
-            Cmd::RunMs(_) | Cmd::Write(_) | Cmd::Read(_) | Cmd::WriteRead(..) | Cmd::Outputs
-        ) {
-            self.check_fits();
-        }
-        Ok(())
+        let r = r.map_err(io_err)?;
+        self.check_fits();
+        Ok(r)
     }
 
-    fn exec_inner(&mut self, cmd: &Cmd, out: &mut dyn Write) -> io::Result<()> {
-        let pec = self.pec;
-        let h = |w: Option<&[u8]>, r: Result<Vec<u8>, I2cError>| match r {
-            Ok(bytes) => pec.reply(w, &bytes),
-            Err(e) => format!("# bus error: {e:?}"),
-        };
-        match cmd {
-            Cmd::Echo(text) => writeln!(out, "{text}")?,
-            Cmd::RunMs(n) => {
-                self.t += *n as u64;
-                self.reach().map_err(io_err)?;
-            }
-            Cmd::Write(bytes) => {
-                self.reach().map_err(io_err)?;
-                if let Err(e) = self.hull.write(&pec.frame(bytes)) {
-                    writeln!(out, "# bus error: {e:?}")?;
-                }
-                self.hull.settle(2).map_err(io_err)?;
-            }
-            Cmd::Read(n) => {
-                self.reach().map_err(io_err)?;
-                let r = self.hull.read(pec.read_len(*n));
-                writeln!(out, "{}", h(None, r))?;
-                self.hull.settle(2).map_err(io_err)?;
-            }
-            Cmd::WriteRead(bytes, n) => {
-                self.reach().map_err(io_err)?;
-                let w = pec.frame(bytes);
-                let r = self.hull.write_read(&w, pec.read_len(*n));
-                writeln!(out, "{}", h(Some(&w), r))?;
-                self.hull.settle(2).map_err(io_err)?;
-            }
-            Cmd::BatteryRaw(n) => self.hull.set_battery_raw(*n),
-            Cmd::Outputs => {
-                self.reach().map_err(io_err)?;
-                writeln!(out, "{}", self.hull.outputs().line())?;
-            }
-            Cmd::Position(x, y) => writeln!(out, "# skipped (host only): set position {x} {y}")?,
-            Cmd::Gps(g) => writeln!(
-                out,
-                "# skipped (host only): set gps {} {} {} {} {}",
-                g.lat_centideg,
-                g.lon_centideg,
-                g.alt_m,
-                u8::from(g.fix),
-                g.satellites
-            )?,
-            Cmd::ClockMs(ms) => writeln!(out, "# skipped (host only): set clock_ms {ms}")?,
-            Cmd::Pec(on) => self.pec = host::PecMode { on: *on },
-        }
-        Ok(())
+    /// One transaction at the line's millisecond, then two main-loop passes.
+    fn transaction<T>(
+        &mut self,
+        f: impl FnOnce(&mut Hull) -> Result<T, I2cError>,
+    ) -> io::Result<Result<T, BusError>> {
+        self.timed(|s| {
+            s.reach()?;
+            let r = f(s.hull).map_err(|e| BusError::Other(format!("{e:?}")));
+            s.hull.settle(2)?;
+            Ok(r)
+        })
     }
 
-    /// Runs every command.
+    /// Plays every command with the shared runner (`hull_sim::play`).
     pub fn run(&mut self, cmds: &[(usize, Cmd)], out: &mut dyn Write) -> io::Result<()> {
-        for (line, c) in cmds {
-            self.line = *line;
-            self.exec(c, out)?;
-        }
+        play(self, cmds, out).map(drop)
+    }
+}
+
+/// The firmware as a script's board. A bus error prints as the master names it (`AddrNack`,
+/// `DataNack(1)`, …). The board has no position source, GPS receiver or settable clock: those
+/// lines print `# skipped (host only): …`.
+impl Bench for Runner<'_> {
+    fn run_ms(&mut self, ms: u32) -> io::Result<()> {
+        self.t += u64::from(ms);
+        self.timed(Self::reach)
+    }
+
+    fn write(&mut self, bytes: &[u8]) -> io::Result<Result<(), BusError>> {
+        self.transaction(|h| h.write(bytes))
+    }
+
+    fn read(&mut self, n: usize) -> io::Result<Result<Vec<u8>, BusError>> {
+        self.transaction(|h| h.read(n))
+    }
+
+    fn write_read(&mut self, bytes: &[u8], n: usize) -> io::Result<Result<Vec<u8>, BusError>> {
+        self.transaction(|h| h.write_read(bytes, n))
+    }
+
+    fn outputs(&mut self) -> io::Result<String> {
+        self.timed(|s| {
+            s.reach()?;
+            Ok(s.hull.outputs().line())
+        })
+    }
+
+    fn battery_raw(&mut self, raw: u16) -> io::Result<()> {
+        self.hull.set_battery_raw(raw);
         Ok(())
+    }
+
+    fn line(&mut self, line: usize) {
+        self.line = line;
     }
 }
