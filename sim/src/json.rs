@@ -21,18 +21,10 @@
 //! | `set gps LAT LON ALT FIX SATS` | `{"op":"gps","args":[LAT,LON,ALT,FIX,SATS]}` |
 //! | `set clock_ms N` | `{"op":"clock_ms","ms":N}` |
 //!
-//! [`plan_json`] prints pass 1, the board primitives the script needs
-//! (`{"plan":[{"line":N,"op":…},…]}`, or the same `error` document), each [`Step`] an object:
-//!
-//! | step | object |
-//! |---|---|
-//! | [`Step::RunMs`] | `{"op":"run_ms","ms":N,"to_ms":T}` |
-//! | [`Step::Write`] | `{"op":"w","bytes":[…]}` |
-//! | [`Step::Read`] | `{"op":"r","n":N}` |
-//! | [`Step::WriteRead`] | `{"op":"wr","bytes":[…],"n":N}` |
-//! | [`Step::Outputs`] | `{"op":"outputs"}` |
-//! | [`Step::BatteryRaw`] | `{"op":"battery_raw","n":N}` |
-//! | [`Step::ClockMs`] | `{"op":"clock_ms","ms":N}` |
+//! [`plan_json`] prints pass 1, the board primitives the script needs, each a [`Step`]: its
+//! line, the script time after it (`t_ms`; for a `run_ms`, the time it runs to), and its
+//! command object from the table above, the bytes as on the bus and the counts as read
+//! (`{"plan":[{"line":N,"t_ms":T,"op":…},…]}`, or the same `error` document).
 //!
 //! [`replay_json`] takes pass 2's input, `{"script":"…","outcomes":[…]}`, one [`Outcome`] for
 //! each step of the plan in order, and returns the script's output:
@@ -117,15 +109,9 @@ fn error_json(ScriptError { line, msg }: ScriptError) -> String {
 
 /// One step as a JSON object (see the module docs).
 pub fn step_json(step: &Step) -> String {
-    match step {
-        Step::RunMs { ms, to_ms } => format!(r#"{{"op":"run_ms","ms":{ms},"to_ms":{to_ms}}}"#),
-        Step::Write(b) => format!(r#"{{"op":"w","bytes":{}}}"#, bytes(b)),
-        Step::Read(n) => format!(r#"{{"op":"r","n":{n}}}"#),
-        Step::WriteRead(b, n) => format!(r#"{{"op":"wr","bytes":{},"n":{n}}}"#, bytes(b)),
-        Step::Outputs => r#"{"op":"outputs"}"#.to_string(),
-        Step::BatteryRaw(n) => format!(r#"{{"op":"battery_raw","n":{n}}}"#),
-        Step::ClockMs(ms) => format!(r#"{{"op":"clock_ms","ms":{ms}}}"#),
-    }
+    // `{"line":N,"t_ms":T,` then the command's own fields
+    let Step { line, cmd, t_ms } = step;
+    format!(r#"{{"line":{line},"t_ms":{t_ms},{}"#, &cmd_json(cmd)[1..])
 }
 
 /// Pass 1 of [`crate::plan`]: the steps the script needs, or its first bad line, as one JSON
@@ -133,11 +119,7 @@ pub fn step_json(step: &Step) -> String {
 pub fn plan_json(script: &str) -> (String, bool) {
     match parse(script) {
         Ok(cmds) => {
-            let items: Vec<String> = Recorder::plan(&cmds)
-                .iter()
-                // `{"line":N,` then the step's own fields
-                .map(|(line, step)| format!(r#"{{"line":{line},{}"#, &step_json(step)[1..]))
-                .collect();
+            let items: Vec<String> = Recorder::plan(&cmds).iter().map(step_json).collect();
             (format!(r#"{{"plan":[{}]}}"#, items.join(",")), true)
         }
         Err(e) => (error_json(e), false),
@@ -460,11 +442,11 @@ mod tests {
             json,
             format!(
                 concat!(
-                    r#"{{"plan":[{{"line":2,"op":"clock_ms","ms":7}},"#,
-                    r#"{{"line":3,"op":"run_ms","ms":3,"to_ms":10}},"#,
-                    r#"{{"line":4,"op":"wr","bytes":[240,0,{}],"n":2}},"#,
-                    r#"{{"line":5,"op":"w","bytes":[32,{}]}},"#,
-                    r#"{{"line":6,"op":"outputs"}}]}}"#
+                    r#"{{"plan":[{{"line":2,"t_ms":7,"op":"clock_ms","ms":7}},"#,
+                    r#"{{"line":3,"t_ms":10,"op":"run_ms","ms":3}},"#,
+                    r#"{{"line":4,"t_ms":10,"op":"wr","bytes":[240,0,{}],"n":2}},"#,
+                    r#"{{"line":5,"t_ms":10,"op":"w","bytes":[32,{}]}},"#,
+                    r#"{{"line":6,"t_ms":10,"op":"outputs"}}]}}"#
                 ),
                 on.frame(&[0xF0, 0x00])[2],
                 on.frame(&[0x20])[1]

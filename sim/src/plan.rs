@@ -13,30 +13,18 @@ use std::io;
 use crate::play::{play, Bench, BusError};
 use crate::script::Cmd;
 
-/// One board primitive, with everything the runner works out already applied: the PEC byte
-/// appended to the bytes written, read lengths counting the PEC.
+/// One board primitive: a command as the board performs it, with everything the runner works
+/// out applied (the PEC byte appended to the bytes written, read lengths counting it).
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Step {
-    /// Move script time on by `ms`, to `to_ms`: the last `set clock_ms` (0 without one) plus
-    /// every `run_ms` since.
-    RunMs {
-        /// This line's milliseconds.
-        ms: u32,
-        /// Script time after them.
-        to_ms: u64,
-    },
-    /// One write transaction of these bytes.
-    Write(Vec<u8>),
-    /// One read transaction of this many bytes.
-    Read(usize),
-    /// These bytes written, repeated START, this many read.
-    WriteRead(Vec<u8>, usize),
-    /// The `outputs` line.
-    Outputs,
-    /// The host's 10-bit battery reading from now on.
-    BatteryRaw(u16),
-    /// The firmware's clock set to this many ms.
-    ClockMs(u32),
+pub struct Step {
+    /// The 1-based script line it is for.
+    pub line: usize,
+    /// [`Cmd::RunMs`], [`Cmd::Write`], [`Cmd::Read`], [`Cmd::WriteRead`], [`Cmd::Outputs`],
+    /// [`Cmd::BatteryRaw`] or [`Cmd::ClockMs`].
+    pub cmd: Cmd,
+    /// Script time after it, in ms: the last `set clock_ms` (0 without one) plus every `run_ms`
+    /// since (for a `run_ms`, the time it runs to).
+    pub t_ms: u64,
 }
 
 /// What performing a [`Step`] gave.
@@ -55,61 +43,64 @@ pub enum Outcome {
 /// Pass 1: records the steps a script needs, at their script lines; reads give zeros.
 #[derive(Debug, Default)]
 pub struct Recorder {
-    /// The steps so far, each with its 1-based script line.
-    pub steps: Vec<(usize, Step)>,
+    /// The steps so far.
+    pub steps: Vec<Step>,
     line: usize,
-    clock_ms: u64,
+    t_ms: u64,
 }
 
 impl Recorder {
     /// The steps `cmds` need.
-    pub fn plan(cmds: &[(usize, Cmd)]) -> Vec<(usize, Step)> {
+    pub fn plan(cmds: &[(usize, Cmd)]) -> Vec<Step> {
         let mut rec = Recorder::default();
         play(&mut rec, cmds, &mut io::sink()).expect("recording cannot fail");
         rec.steps
     }
 
-    fn push(&mut self, step: Step) {
-        self.steps.push((self.line, step));
+    fn push(&mut self, cmd: Cmd) {
+        self.steps.push(Step {
+            line: self.line,
+            cmd,
+            t_ms: self.t_ms,
+        });
     }
 }
 
 impl Bench for Recorder {
     fn run_ms(&mut self, ms: u32) -> io::Result<()> {
-        self.clock_ms += u64::from(ms);
-        let to_ms = self.clock_ms;
-        self.push(Step::RunMs { ms, to_ms });
+        self.t_ms += u64::from(ms);
+        self.push(Cmd::RunMs(ms));
         Ok(())
     }
 
     fn write(&mut self, bytes: &[u8]) -> io::Result<Result<(), BusError>> {
-        self.push(Step::Write(bytes.to_vec()));
+        self.push(Cmd::Write(bytes.to_vec()));
         Ok(Ok(()))
     }
 
     fn read(&mut self, n: usize) -> io::Result<Result<Vec<u8>, BusError>> {
-        self.push(Step::Read(n));
+        self.push(Cmd::Read(n));
         Ok(Ok(vec![0; n]))
     }
 
     fn write_read(&mut self, bytes: &[u8], n: usize) -> io::Result<Result<Vec<u8>, BusError>> {
-        self.push(Step::WriteRead(bytes.to_vec(), n));
+        self.push(Cmd::WriteRead(bytes.to_vec(), n));
         Ok(Ok(vec![0; n]))
     }
 
     fn outputs(&mut self) -> io::Result<String> {
-        self.push(Step::Outputs);
+        self.push(Cmd::Outputs);
         Ok(String::new())
     }
 
     fn battery_raw(&mut self, raw: u16) -> io::Result<()> {
-        self.push(Step::BatteryRaw(raw));
+        self.push(Cmd::BatteryRaw(raw));
         Ok(())
     }
 
     fn clock_ms(&mut self, ms: u32) -> io::Result<bool> {
-        self.clock_ms = u64::from(ms);
-        self.push(Step::ClockMs(ms));
+        self.t_ms = u64::from(ms);
+        self.push(Cmd::ClockMs(ms));
         Ok(true)
     }
 
@@ -229,17 +220,18 @@ mod tests {
         let crc = |b: &[u8]| crate::script::crc8(b);
         let w = [0x20, 0x96, crc(&[0x10, 0x20, 0x96])];
         let wr = [0xE0, crc(&[0x10, 0xE0])];
+        let step = |line, cmd, t_ms| Step { line, cmd, t_ms };
         assert_eq!(
             Recorder::plan(&cmds),
             [
-                (2, Step::ClockMs(10)),
-                (3, Step::RunMs { ms: 5, to_ms: 15 }),
-                (5, Step::Write(w.to_vec())),
-                (6, Step::WriteRead(wr.to_vec(), 3)),
-                (8, Step::Read(1)),
-                (10, Step::BatteryRaw(400)),
-                (11, Step::Outputs),
-                (12, Step::Write(vec![0x99])),
+                step(2, Cmd::ClockMs(10), 10),
+                step(3, Cmd::RunMs(5), 15),
+                step(5, Cmd::Write(w.to_vec()), 15),
+                step(6, Cmd::WriteRead(wr.to_vec(), 3), 15),
+                step(8, Cmd::Read(1), 15),
+                step(10, Cmd::BatteryRaw(400), 15),
+                step(11, Cmd::Outputs, 15),
+                step(12, Cmd::Write(vec![0x99]), 15),
             ]
         );
         let data = [0xB1, 0x04];
