@@ -1,7 +1,11 @@
 // Plays a virtual-hull script (examples/scripts/*.hull) on the emulated RP2040 and prints what
 // the host model prints (sim/, the simulation crate), so the two outputs compare byte for
-// byte. The script is parsed by the host's own parser (the `hull-script-json` binary of sim/);
-// the timing follows the simavr harness's runner (examples/simavr-harness/src/script.rs):
+// byte. The host's own parser and runner do everything but the board's part, through the
+// `hull-script-json` binary of sim/, in two passes (a line's work never depends on what an
+// earlier one read): `--plan` lists the board primitives the script needs, the PEC already
+// framed and counted (sim/src/plan.rs), this runner performs them on the board and keeps what
+// each gave, and `--replay` plays the script again on those outcomes and prints its output.
+// The timing follows the simavr harness's runner (examples/simavr-harness/src/script.rs):
 //
 // Script time is the firmware's own clock (TIMER). The host model runs `tick(t)` and then every
 // bus transaction of millisecond t at the instant t, in no time. Here the runner runs until
@@ -37,32 +41,47 @@ export class ScriptError extends Error {
 }
 
 const root = fileURLToPath(new URL('../../../', import.meta.url));
-const parsed = new Map();
+const answers = new Map();
+
+/**
+ * What `hull-script-json` (sim/, the simulation crate) prints for `input` on stdin, in `mode`
+ * (none: the parsed script; `--plan`, `--replay`: the two passes). HULL_SCRIPT_JSON names a
+ * built binary; without it, cargo builds and runs it. Exit status 2 with a JSON document is
+ * a bad line, reported in the document; any other failure throws.
+ */
+function hostTool(mode, input) {
+  const key = `${mode}\n${input}`;
+  if (!answers.has(key)) {
+    const bin = process.env.HULL_SCRIPT_JSON;
+    const args = [...(mode ? [mode] : []), '-'];
+    const [cmd, argv] = bin
+      ? [bin, args]
+      : ['cargo', ['run', '--quiet', '--manifest-path', root + 'sim/Cargo.toml', '--bin', 'hull-script-json', '--', ...args]];
+    let out;
+    try {
+      out = execFileSync(cmd, argv, { input, encoding: 'utf8', stdio: ['pipe', 'pipe', 'inherit'], maxBuffer: 64 << 20 });
+    } catch (e) {
+      if (e.status !== 2 || !e.stdout || mode === '--replay') throw e;
+      out = e.stdout;
+    }
+    answers.set(key, out);
+  }
+  return answers.get(key);
+}
+
+/** A JSON document of `hull-script-json`; a bad line throws a ScriptError. */
+function document(mode, text) {
+  const doc = JSON.parse(hostTool(mode, text));
+  if (doc.error) throw new ScriptError(doc.error.line, doc.error.msg);
+  return doc;
+}
 
 /**
  * A whole script: [{ line, cmd }]; the first bad line throws a ScriptError. The host's own
- * parser does the work: `hull-script-json` (sim/, the simulation crate) prints the parsed
- * script as JSON (its `json` module lists the command objects). HULL_SCRIPT_JSON names a
- * built binary; without it, cargo builds and runs it.
+ * parser does the work (its `json` module lists the command objects).
  */
 export function parse(text) {
-  if (!parsed.has(text)) {
-    const bin = process.env.HULL_SCRIPT_JSON;
-    const [cmd, args] = bin
-      ? [bin, ['-']]
-      : ['cargo', ['run', '--quiet', '--manifest-path', root + 'sim/Cargo.toml', '--bin', 'hull-script-json', '--', '-']];
-    let out;
-    try {
-      out = execFileSync(cmd, args, { input: text, encoding: 'utf8', stdio: ['pipe', 'pipe', 'inherit'] });
-    } catch (e) {
-      if (e.status !== 2 || !e.stdout) throw e; // 2: a bad line, reported in the JSON
-      out = e.stdout;
-    }
-    parsed.set(text, JSON.parse(out));
-  }
-  const doc = parsed.get(text);
-  if (doc.error) throw new ScriptError(doc.error.line, doc.error.msg);
-  return doc.cmds.map(({ line, cmd }) => ({ line, cmd: { ...cmd } }));
+  return document(null, text).cmds.map(({ line, cmd }) => ({ line, cmd: { ...cmd } }));
 }
 
 /** True when every line can be played on the board (no `set position`, no `set gps`). */
@@ -70,49 +89,26 @@ export function emulatable(cmds) {
   return cmds.every(({ cmd }) => cmd.op !== 'position' && cmd.op !== 'gps');
 }
 
-/** CRC-8/SMBUS (polynomial 0x07), bit by bit (docs/protocol.md §5). */
-export function crc8(bytes) {
-  let crc = 0;
-  for (const b of bytes) {
-    crc ^= b;
-    for (let i = 0; i < 8; i++) crc = crc & 0x80 ? ((crc << 1) ^ 0x07) & 0xff : (crc << 1) & 0xff;
-  }
-  return crc;
+/**
+ * Pass 1: the board primitives the script needs, [{ line, op, … }], as the host's runner
+ * works them out (sim/src/json.rs lists the step objects); a bad line throws a ScriptError.
+ */
+export function plan(text) {
+  return document('--plan', text).plan.map((step) => ({ ...step }));
 }
 
-const hex2 = (b) => b.toString(16).padStart(2, '0');
-
-/** `< b0 b1 …`. */
-export function formatRead(bytes) {
-  return '<' + bytes.map((b) => ' ' + hex2(b)).join('');
+/** Pass 2: the script's output, from the host's runner given each step's outcome. */
+export function replay(text, outcomes) {
+  return hostTool('--replay', JSON.stringify({ script: text, outcomes }));
 }
 
-/** The master's PEC (as the host's `PecMode`). */
-export class PecMode {
-  constructor(on = false) {
-    this.on = on;
-  }
-  frame(bytes) {
-    if (!this.on || bytes.length === 0) return [...bytes];
-    return [...bytes, crc8([ADDR << 1, ...bytes])];
-  }
-  readLen(n) {
-    return n + (this.on ? 1 : 0);
-  }
-  reply(written, got) {
-    if (!this.on) return formatRead(got);
-    if (got.length === 0) return '<\n# pec BAD (nothing read)';
-    const data = got.slice(0, -1);
-    const pec = got[got.length - 1];
-    const covered = written ? [ADDR << 1, ...written] : [];
-    covered.push((ADDR << 1) | 1, ...data);
-    const expected = crc8(covered);
-    const verdict = pec === expected ? '# pec ok' : `# pec BAD (expected ${hex2(expected)}, got ${hex2(pec)})`;
-    return `${formatRead(data)}\n${verdict}`;
-  }
+/** A transaction's outcome, as pass 2 takes it: its bytes (`data`) or the NACK's place. */
+function outcome(r, data) {
+  if (r.nack) return { nack: r.nack.byte < 0 ? 'address' : r.nack.byte };
+  return data ? { data: r.data } : {};
 }
 
-/** Plays a script on the emulated board. */
+/** Performs the steps of a script's plan on the emulated board. */
 export class Runner {
   /** @param {object} opts { hz, elf, verbose } */
   constructor(opts = {}) {
@@ -123,14 +119,8 @@ export class Runner {
     /** The firmware µs at which the current line plays. */
     this.targetUs = 0;
     this.settledFor = null;
-    this.pec = new PecMode();
     /** Lines whose work did not finish before the firmware's clock left their millisecond. */
     this.late = [];
-    this.out = [];
-  }
-
-  print(s) {
-    this.out.push(s);
   }
 
   /** Runs to millisecond `targetUs` and a main-loop pass in it, and holds the firmware's clock there. */
@@ -159,99 +149,77 @@ export class Runner {
   }
 
   bus(tx) {
+    this.reach();
     const [r] = this.hull.transact([tx]);
     this.hull.settle(2);
     return r;
   }
 
-  reply(written, r) {
-    if (r.nack) return `# bus error: NACK (${r.nack.byte < 0 ? 'address' : `byte ${r.nack.byte}`})`;
-    return this.pec.reply(written, r.data);
-  }
-
-  exec({ line, cmd }) {
-    const h = () => this.hull;
-    switch (cmd.op) {
-      case 'echo':
-        this.print(cmd.text);
-        break;
+  /** Performs one step; returns its outcome. */
+  step({ line, op, ...s }) {
+    let done = {};
+    switch (op) {
       case 'run_ms':
         if (!this.hull) this.reach();
-        this.targetUs += cmd.ms * 1000;
+        this.targetUs = s.t_ms * 1000;
         this.reach();
         break;
-      case 'w': {
-        this.reach();
-        const r = this.bus(write(ADDR, this.pec.frame(cmd.bytes)));
-        if (r.nack) this.print(this.reply(null, r));
+      case 'w':
+        done = outcome(this.bus(write(ADDR, s.bytes)), false);
         break;
-      }
-      case 'r': {
-        this.reach();
-        const r = this.bus(read(ADDR, this.pec.readLen(cmd.n)));
-        this.print(this.reply(null, r));
+      case 'r':
+        done = outcome(this.bus(read(ADDR, s.n)), true);
         break;
-      }
-      case 'wr': {
-        this.reach();
-        const w = this.pec.frame(cmd.bytes);
-        const r = this.bus(writeRead(ADDR, w, this.pec.readLen(cmd.n)));
-        this.print(this.reply(w, r));
+      case 'wr':
+        done = outcome(this.bus(writeRead(ADDR, s.bytes, s.n)), true);
         break;
-      }
       case 'outputs':
         this.reach();
-        this.print(outputsLine(h().outputs()));
+        done = { outputs: outputsLine(this.hull.outputs()) };
         break;
       case 'battery_raw':
-        this.batteryMv = hostBatteryMv(cmd.n);
+        this.batteryMv = hostBatteryMv(s.n);
         if (this.hull) this.hull.setBatteryMv(this.batteryMv);
         break;
       case 'clock_ms':
         if (!this.hull) {
-          this.clockOffsetUs = cmd.ms * 1000;
+          this.clockOffsetUs = s.ms * 1000;
           this.targetUs = this.clockOffsetUs;
         } else {
-          const chip = h().chip;
-          chip.clockOffsetUs += cmd.ms * 1000 - chip.timerMicros();
-          this.targetUs = cmd.ms * 1000;
+          const chip = this.hull.chip;
+          chip.clockOffsetUs += s.ms * 1000 - chip.timerMicros();
+          this.targetUs = s.ms * 1000;
           this.settledFor = null;
         }
         break;
-      case 'position':
-        this.print(`# skipped (host only): set position ${cmd.x} ${cmd.y}`);
-        break;
-      case 'gps':
-        this.print(`# skipped (host only): set gps ${cmd.args.join(' ')}`);
-        break;
-      case 'pec':
-        this.pec = new PecMode(cmd.on);
-        break;
+      default:
+        throw new Error(`line ${line}: unknown step ${op}`);
     }
     if (this.hull) {
       const chip = this.hull.chip;
-      if (['run_ms', 'w', 'r', 'wr', 'outputs'].includes(cmd.op)) {
+      if (['run_ms', 'w', 'r', 'wr', 'outputs'].includes(op)) {
         const doneUs = chip.timerMicros();
         if (doneUs >= this.targetUs + 1000) this.late.push({ line, targetUs: this.targetUs, doneUs });
       }
       chip.releaseClock();
     }
+    return done;
   }
 
-  /** Plays every command; returns the output text (lines joined, a final newline). */
-  run(cmds) {
-    for (const c of cmds) this.exec(c);
+  /** Performs every step; returns their outcomes, in order. */
+  run(steps) {
+    const outcomes = steps.map((s) => this.step(s));
     if (!this.hull) this.reach();
-    return this.out.length ? this.out.join('\n') + '\n' : '';
+    return outcomes;
   }
 }
 
-/** Plays `text` at `hz`: { output, late, runner }. */
+/** Plays `text` at `hz`: { output, late, runner, emulatable }. */
 export function playScript(text, opts = {}) {
-  const cmds = parse(text);
+  const steps = plan(text);
   const runner = new Runner(opts);
-  const output = runner.run(cmds);
-  return { output, late: runner.late, runner, emulatable: emulatable(cmds) };
+  const output = replay(text, runner.run(steps));
+  return { output, late: runner.late, runner, emulatable: emulatable(parse(text)) };
 }
 
 export { MS };
