@@ -38,6 +38,8 @@
 
 use std::fmt::Write as _;
 
+use serde_json::Value;
+
 use crate::plan::{Outcome, Recorder, Replay, Step};
 use crate::play::play;
 use crate::script::{parse, Cmd, ScriptError};
@@ -130,7 +132,7 @@ pub fn plan_json(script: &str) -> (String, bool) {
 /// outcomes and returns what it prints; the error says what does not fit (a bad line of the
 /// script, a document or an outcome not of the form, fewer or more outcomes than steps).
 pub fn replay_json(doc: &str) -> Result<String, String> {
-    let doc = Value::parse(doc)?;
+    let doc: Value = serde_json::from_str(doc).map_err(|e| e.to_string())?;
     let script = doc
         .get("script")
         .and_then(Value::as_str)
@@ -141,7 +143,7 @@ pub fn replay_json(doc: &str) -> Result<String, String> {
         .ok_or(r#"no "outcomes" array"#)?
         .iter()
         .enumerate()
-        .map(|(i, v)| outcome(v).ok_or(format!("outcome {i} is not of the form: {v:?}")))
+        .map(|(i, v)| outcome(v).ok_or(format!("outcome {i} is not of the form: {v}")))
         .collect::<Result<Vec<_>, _>>()?;
     let cmds = parse(script).map_err(|e| e.to_string())?;
     let mut replay = Replay::new(outcomes);
@@ -154,244 +156,27 @@ pub fn replay_json(doc: &str) -> Result<String, String> {
 }
 
 fn outcome(v: &Value) -> Option<Outcome> {
-    let Value::Object(fields) = v else {
-        return None;
+    let fields = v.as_object()?;
+    let mut fields = fields.iter();
+    let Some((k, v)) = fields.next() else {
+        return Some(Outcome::Done);
     };
-    match fields.as_slice() {
-        [] => Some(Outcome::Done),
-        [(k, Value::Array(items))] if k == "data" => items
+    if fields.next().is_some() {
+        return None;
+    }
+    match (k.as_str(), v) {
+        ("data", Value::Array(items)) => items
             .iter()
             .map(|b| b.as_u64().and_then(|b| u8::try_from(b).ok()))
             .collect::<Option<_>>()
             .map(Outcome::Bytes),
-        [(k, Value::String(s))] if k == "nack" && s == "address" => Some(Outcome::Nack(None)),
-        [(k, n)] if k == "nack" => n
+        ("nack", Value::String(s)) if s == "address" => Some(Outcome::Nack(None)),
+        ("nack", n) => n
             .as_u64()
             .and_then(|n| usize::try_from(n).ok())
             .map(|n| Outcome::Nack(Some(n))),
-        [(k, Value::String(s))] if k == "outputs" => Some(Outcome::Outputs(s.clone())),
+        ("outputs", Value::String(s)) => Some(Outcome::Outputs(s.clone())),
         _ => None,
-    }
-}
-
-/// A JSON value, as far as pass 2's document needs one read.
-#[derive(Debug, Clone, PartialEq)]
-enum Value {
-    Null,
-    Bool(bool),
-    Number(f64),
-    String(String),
-    Array(Vec<Value>),
-    Object(Vec<(String, Value)>),
-}
-
-impl Value {
-    /// The whole of `text` as one value.
-    fn parse(text: &str) -> Result<Value, String> {
-        let mut r = Reader {
-            s: text.as_bytes(),
-            i: 0,
-        };
-        let v = r.value()?;
-        r.space();
-        if r.i == r.s.len() {
-            Ok(v)
-        } else {
-            Err(r.error("text after the document"))
-        }
-    }
-
-    fn get(&self, key: &str) -> Option<&Value> {
-        match self {
-            Value::Object(fields) => fields.iter().find(|(k, _)| k == key).map(|(_, v)| v),
-            _ => None,
-        }
-    }
-
-    fn as_str(&self) -> Option<&str> {
-        match self {
-            Value::String(s) => Some(s),
-            _ => None,
-        }
-    }
-
-    fn as_array(&self) -> Option<&[Value]> {
-        match self {
-            Value::Array(items) => Some(items),
-            _ => None,
-        }
-    }
-
-    fn as_u64(&self) -> Option<u64> {
-        match *self {
-            Value::Number(n) if n >= 0.0 && n.fract() == 0.0 && n < 2f64.powi(53) => Some(n as u64),
-            _ => None,
-        }
-    }
-}
-
-/// A recursive-descent JSON reader (RFC 8259) over the bytes of a document.
-struct Reader<'a> {
-    s: &'a [u8],
-    i: usize,
-}
-
-impl Reader<'_> {
-    fn error(&self, what: &str) -> String {
-        format!("bad JSON at byte {}: {what}", self.i)
-    }
-
-    fn space(&mut self) {
-        while self.s.get(self.i).is_some_and(|c| b" \t\n\r".contains(c)) {
-            self.i += 1;
-        }
-    }
-
-    /// Skips space, then `c` if it is next; whether it was.
-    fn eat(&mut self, c: u8) -> bool {
-        self.space();
-        let here = self.s.get(self.i) == Some(&c);
-        if here {
-            self.i += 1;
-        }
-        here
-    }
-
-    fn word(&mut self, w: &str, v: Value) -> Result<Value, String> {
-        if self.s[self.i..].starts_with(w.as_bytes()) {
-            self.i += w.len();
-            Ok(v)
-        } else {
-            Err(self.error("not a value"))
-        }
-    }
-
-    /// The items of an array or the fields of an object, after its opening bracket, up to
-    /// `close`.
-    fn items<T>(
-        &mut self,
-        close: u8,
-        mut item: impl FnMut(&mut Self) -> Result<T, String>,
-    ) -> Result<Vec<T>, String> {
-        let mut items = Vec::new();
-        if self.eat(close) {
-            return Ok(items);
-        }
-        loop {
-            items.push(item(self)?);
-            if self.eat(close) {
-                return Ok(items);
-            }
-            if !self.eat(b',') {
-                return Err(self.error("`,` or the closing bracket expected"));
-            }
-        }
-    }
-
-    fn value(&mut self) -> Result<Value, String> {
-        self.space();
-        match self.s.get(self.i) {
-            Some(b'{') => {
-                self.i += 1;
-                self.items(b'}', |r| {
-                    r.space();
-                    let k = r.string()?;
-                    if !r.eat(b':') {
-                        return Err(r.error("`:` expected"));
-                    }
-                    Ok((k, r.value()?))
-                })
-                .map(Value::Object)
-            }
-            Some(b'[') => {
-                self.i += 1;
-                self.items(b']', Self::value).map(Value::Array)
-            }
-            Some(b'"') => self.string().map(Value::String),
-            Some(b't') => self.word("true", Value::Bool(true)),
-            Some(b'f') => self.word("false", Value::Bool(false)),
-            Some(b'n') => self.word("null", Value::Null),
-            Some(_) => self.number(),
-            None => Err(self.error("a value expected")),
-        }
-    }
-
-    fn number(&mut self) -> Result<Value, String> {
-        let start = self.i;
-        while self
-            .s
-            .get(self.i)
-            .is_some_and(|c| c.is_ascii_digit() || b"+-.eE".contains(c))
-        {
-            self.i += 1;
-        }
-        std::str::from_utf8(&self.s[start..self.i])
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .map(Value::Number)
-            .ok_or_else(|| self.error("not a number"))
-    }
-
-    /// The four hex digits of a `\u` escape.
-    fn hex4(&mut self) -> Result<u32, String> {
-        let v = self
-            .s
-            .get(self.i..self.i + 4)
-            .and_then(|d| std::str::from_utf8(d).ok())
-            .and_then(|d| u32::from_str_radix(d, 16).ok())
-            .ok_or_else(|| self.error(r"bad \u escape"))?;
-        self.i += 4;
-        Ok(v)
-    }
-
-    fn string(&mut self) -> Result<String, String> {
-        if self.s.get(self.i) != Some(&b'"') {
-            return Err(self.error("a string expected"));
-        }
-        self.i += 1;
-        let mut out = Vec::new();
-        loop {
-            let Some(&c) = self.s.get(self.i) else {
-                return Err(self.error("unterminated string"));
-            };
-            self.i += 1;
-            if c == b'"' {
-                break;
-            }
-            if c != b'\\' {
-                out.push(c);
-                continue;
-            }
-            let Some(&e) = self.s.get(self.i) else {
-                return Err(self.error("unterminated string"));
-            };
-            self.i += 1;
-            let ch = match e {
-                b'"' => '"',
-                b'\\' => '\\',
-                b'/' => '/',
-                b'b' => '\u{8}',
-                b'f' => '\u{c}',
-                b'n' => '\n',
-                b'r' => '\r',
-                b't' => '\t',
-                b'u' => {
-                    let mut u = self.hex4()?;
-                    if (0xD800..0xDC00).contains(&u) && self.s[self.i..].starts_with(br"\u") {
-                        // a surrogate pair: the high half, then the low
-                        self.i += 2;
-                        let low = self.hex4()?;
-                        if (0xDC00..0xE000).contains(&low) {
-                            u = 0x10000 + ((u - 0xD800) << 10) + (low - 0xDC00);
-                        }
-                    }
-                    char::from_u32(u).ok_or_else(|| self.error(r"bad \u escape"))?
-                }
-                _ => return Err(self.error("bad escape")),
-            };
-            out.extend_from_slice(ch.encode_utf8(&mut [0; 4]).as_bytes());
-        }
-        String::from_utf8(out).map_err(|_| self.error("not UTF-8"))
     }
 }
 
@@ -484,10 +269,10 @@ mod tests {
         );
         assert_eq!(
             bad(r#"{"script":"r 1","outcomes":[{"data":[256]}]}"#),
-            r#"outcome 0 is not of the form: Object([("data", Array([Number(256.0)]))])"#
+            r#"outcome 0 is not of the form: {"data":[256]}"#
         );
-        assert!(bad(r#"{"script":"r 1","outcomes":[{}]"#).starts_with("bad JSON at byte "));
-        assert!(bad(r#"{"script":"r 1"} x"#).contains("text after the document"));
+        assert!(bad(r#"{"script":"r 1","outcomes":[{}]"#).starts_with("EOF while parsing"));
+        assert!(bad(r#"{"script":"r 1"} x"#).starts_with("trailing characters"));
         assert_eq!(
             bad(r#"{"script":"r 1","outcomes":[{}]}"#),
             "line 1: Done is not an outcome of a read"
