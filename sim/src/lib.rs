@@ -16,12 +16,17 @@
 //!   language is described in `examples/virtual_hull.rs` (`cargo doc --example
 //!   virtual_hull`); `examples/scripts/*.hull` are the shipped scripts, each with the output
 //!   it must print.
-//! - [`run`] (with the `ext` feature): [`run::Sim`], the script runner that plays a parsed
-//!   script on the hull with a simulated millisecond clock, and [`run::run`] to parse and play
-//!   a whole script.
+//! - [`play`]: the script runner every player shares: [`play::Bench`], a board a script plays
+//!   on (its primitives only), and [`play::play`], which plays a parsed script on one and
+//!   writes what each line prints.
+//! - [`run`] (with the `ext` feature): [`run::Sim`], the host model, the hull with a simulated
+//!   millisecond clock as a bench, and [`run::run`] to parse and play a whole script on it.
+//! - [`plan`]: a script in two passes for a player that cannot link this crate: the steps it
+//!   needs ([`plan::Recorder`]), then its output from their outcomes ([`plan::Replay`]).
 //! - [`plot`]: a recorded run as an SVG picture.
-//! - [`json`]: a parsed script as JSON, for players that cannot link this crate (the RP2040
-//!   emulation harness, in JavaScript); the `hull-script-json` binary prints it.
+//! - [`json`]: a parsed script, and the two passes of [`plan`], as JSON, for players that
+//!   cannot link this crate (the RP2040 emulation harness, in JavaScript); the
+//!   `hull-script-json` binary prints them.
 //!
 //! The crate depends on `hull-controller` without its default features: the build that uses
 //! it decides (the library's own `cargo test --no-default-features` stays a protocol v1
@@ -31,6 +36,8 @@
 
 pub mod board;
 pub mod json;
+pub mod plan;
+pub mod play;
 pub mod plot;
 pub mod recorder;
 #[cfg(feature = "ext")]
