@@ -22,6 +22,7 @@ use hull_controller::hw::{Motor, Output};
 use hull_controller::target::{BusEvent, Direction};
 use hull_controller::wire::response::{BatteryStatus, FixType, Gps, Position};
 use hull_controller::{Config, Hull, Instant};
+use hull_sim::estop::{EStopModel, ACTUATOR_OUTPUTS};
 use hull_sim::{BusRecorder, SimBoard};
 use proptest::prelude::*;
 
@@ -260,14 +261,6 @@ fn assert_switched_off(rig: &Rig, outputs: &[Output], what: &str) {
         assert!(!(outputs.contains(&o) && on), "{what}: {o:?} was set on");
     }
 }
-
-const ACTUATOR_OUTPUTS: [Output; 5] = [
-    Output::Laser,
-    Output::Ir,
-    Output::Cannon,
-    Output::FrontLight,
-    Output::RearLight,
-];
 
 // ---- E-stop ------------------------------------------------------------------------------
 
@@ -1025,32 +1018,21 @@ fn classify(b: &[u8], pec_required: bool) -> Option<Seen> {
     })
 }
 
-/// The test's own model of what the master's events mean, and what the board may receive.
+/// The test's own record of the master's events: the open write, and what the board may
+/// receive since (the E-stop model of hull-sim, told what each write means by [`classify`],
+/// not by the decoder under test).
 struct Shadow {
     /// The open write's bytes.
     writing: BusRecorder,
-    /// The E-stop latch as the master sees it.
-    latched: bool,
-    /// Per motor: may be driven (no E-stop since, or a motion command since the resume).
-    motor_ok: [bool; 4],
-    /// Per actuator output: may be on.
-    switch_ok: [bool; 5],
+    model: EStopModel,
 }
 
 impl Shadow {
     fn new() -> Shadow {
         Shadow {
             writing: BusRecorder::new(),
-            latched: false,
-            motor_ok: [true; 4],
-            switch_ok: [true; 5],
+            model: EStopModel::new(),
         }
-    }
-
-    fn latch(&mut self) {
-        self.latched = true;
-        self.motor_ok = [false; 4];
-        self.switch_ok = [false; 5];
     }
 }
 
@@ -1072,43 +1054,23 @@ impl Run {
     /// Checks what the board received during the last operation against the shadow.
     #[track_caller]
     fn check(&self, before_ok: [bool; 4], what: &dyn std::fmt::Debug) {
-        let s = &self.shadow;
-        let b = self.rig.board();
-        for &(m, d) in &b.drives {
-            let i = m.index();
-            assert!(
-                d == 0 || (before_ok[i] && s.motor_ok[i]),
-                "op {}: {what:?}: {m:?} driven at {d} after E-stop without resume and a new motion command",
-                self.ops
-            );
+        let checked =
+            self.shadow
+                .model
+                .check(before_ok, self.rig.board(), self.rig.hull.controller());
+        if let Err(broken) = checked {
+            panic!("op {}: {what:?}: {broken}", self.ops);
         }
-        for &(o, on) in &b.sets {
-            if o == Output::Relay {
-                assert!(
-                    !(on && s.latched),
-                    "op {}: {what:?}: relay closed while latched",
-                    self.ops
-                );
-            } else if let Some(i) = ACTUATOR_OUTPUTS.iter().position(|&x| x == o) {
-                assert!(
-                    !on || s.switch_ok[i],
-                    "op {}: {what:?}: {o:?} on after E-stop without a new command",
-                    self.ops
-                );
-            }
-        }
-        let c = self.rig.hull.controller();
-        assert_eq!(c.estopped(), s.latched, "op {}: {what:?}: latch", self.ops);
-        if s.latched {
-            assert!(!c.relay());
-            assert!(c.status().bits() & EMERGENCY_STOP != 0);
+        if self.shadow.model.latched {
+            // The status byte's E-stop bit, by the test's own constant.
+            assert!(self.rig.hull.controller().status().bits() & EMERGENCY_STOP != 0);
         }
     }
 
     fn event(&mut self, e: BusEvent) -> Option<u8> {
         self.ops += 1;
         self.rig.clear_log();
-        let before_ok = self.shadow.motor_ok;
+        let before_ok = self.shadow.model.motor_ok();
         let was_estopped = self.rig.hull.controller().estopped();
         let pec_required = self.rig.hull.controller().options().pec_required;
         let closed = self.shadow.writing.event(e);
@@ -1117,9 +1079,9 @@ impl Run {
         match closed.as_deref().and_then(|b| classify(b, pec_required)) {
             Some(Seen::Stop) => {
                 assert!(estopped, "op {}: FF 00 did not latch", self.ops);
-                self.shadow.latch();
+                self.shadow.model.latch();
             }
-            Some(Seen::Resume) if self.shadow.latched => {
+            Some(Seen::Resume) if self.shadow.model.latched => {
                 if estopped {
                     let st = self.rig.hull.controller().battery().status;
                     assert_eq!(
@@ -1129,18 +1091,14 @@ impl Run {
                         self.ops
                     );
                 } else {
-                    self.shadow.latched = false;
+                    self.shadow.model.resume();
                 }
             }
-            Some(Seen::Motion(motors)) if !was_estopped => {
-                for (ok, m) in self.shadow.motor_ok.iter_mut().zip(motors) {
-                    *ok |= m;
-                }
-            }
-            Some(Seen::SwitchOn(i)) if !was_estopped => self.shadow.switch_ok[i] = true,
+            Some(Seen::Motion(motors)) if !was_estopped => self.shadow.model.motion(motors),
+            Some(Seen::SwitchOn(i)) if !was_estopped => self.shadow.model.switch_on(i),
             _ => {}
         }
-        if estopped && !self.shadow.latched {
+        if estopped && !self.shadow.model.latched {
             panic!(
                 "op {}: {e:?} latched the E-stop without FF 00 or a fault",
                 self.ops
@@ -1153,14 +1111,14 @@ impl Run {
     fn tick(&mut self, dt: u16) {
         self.ops += 1;
         self.rig.clear_log();
-        let before_ok = self.shadow.motor_ok;
+        let before_ok = self.shadow.model.motor_ok();
         let timeouts = self.rig.hull.controller().counters().bus_timeouts;
         self.rig.advance(dt as u32);
         self.rig.tick();
         if self.rig.hull.controller().counters().bus_timeouts != timeouts {
             self.shadow.writing.abandon(); // abandoned
         }
-        if self.rig.hull.controller().estopped() && !self.shadow.latched {
+        if self.rig.hull.controller().estopped() && !self.shadow.model.latched {
             // Only a voltage fault latches from a tick.
             let st = self.rig.hull.controller().battery().status;
             assert_eq!(
@@ -1169,7 +1127,7 @@ impl Run {
                 "op {}: a tick latched the E-stop without a fault",
                 self.ops
             );
-            self.shadow.latch();
+            self.shadow.model.latch();
         }
         self.check(before_ok, &("tick", dt));
     }
@@ -1240,7 +1198,7 @@ proptest! {
         // Close whatever is open, then: queries work, in E-stop too, and answer the state.
         run.event(BusEvent::Stop);
         let st = run.transaction(&[GET_STATUS], 1)[0];
-        prop_assert_eq!(st & EMERGENCY_STOP != 0, run.shadow.latched);
+        prop_assert_eq!(st & EMERGENCY_STOP != 0, run.shadow.model.latched);
         let e0 = run.transaction(&[GET_BATTERY], 5);
         prop_assert_eq!(&e0[..], &run.rig.hull.controller().battery().encode()[..]);
         run.transaction(&[code::EMERGENCY_STOP, STOP], 0);
@@ -1252,7 +1210,7 @@ proptest! {
         if run.rig.hull.controller().battery().status != BatteryStatus::Fault {
             // With a PEC: the PEC-mandatory option may be on.
             run.transaction(&[code::EMERGENCY_STOP, RESUME, pec(&[code::EMERGENCY_STOP, RESUME])], 0);
-            prop_assert!(!run.shadow.latched);
+            prop_assert!(!run.shadow.model.latched);
             run.transaction(&[IR, 1, pec(&[IR, 1])], 0);
             prop_assert!(run.rig.level(Output::Ir));
         }

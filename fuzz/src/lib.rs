@@ -18,10 +18,10 @@
 //! library's property tests check against the protocol.
 
 use arbitrary::Arbitrary;
-use hull_controller::hw::Output;
 use hull_controller::target::{BusEvent, Direction, RawFrame};
-use hull_controller::wire::{self, Axis, Command, DecodeError, Light, LightMode};
+use hull_controller::wire::{self, Command, DecodeError, Light, LightMode};
 use hull_controller::{Config, Hull, Instant};
+use hull_sim::estop::{motors_of, EStopModel};
 use hull_sim::{BusRecorder, SimBoard};
 
 /// Spec §1.
@@ -92,23 +92,7 @@ pub fn check_decode(data: &[u8]) {
 
 // ---- controller ----------------------------------------------------------------------------
 
-const SWITCHED: [Output; 5] = [
-    Output::Laser,
-    Output::Ir,
-    Output::Cannon,
-    Output::FrontLight,
-    Output::RearLight,
-];
-
-fn motors_of(axis: Axis) -> [bool; 4] {
-    match axis {
-        Axis::Move | Axis::Turn => [true, true, false, false],
-        Axis::Rotate => [false, false, true, false],
-        Axis::Elevate => [false, false, false, true],
-    }
-}
-
-/// The output a command may switch on, in [`SWITCHED`] order.
+/// The output a command may switch on, in `hull_sim::estop::ACTUATOR_OUTPUTS` order.
 fn switches_on(c: Command) -> Option<usize> {
     match c {
         Command::Laser(true) => Some(0),
@@ -125,9 +109,7 @@ struct Run {
     hull: Hull<SimBoard>,
     now: u32,
     writing: BusRecorder,
-    latched: bool,
-    motor_ok: [bool; 4],
-    switch_ok: [bool; 5],
+    model: EStopModel,
 }
 
 impl Run {
@@ -138,16 +120,8 @@ impl Run {
             hull: Hull::new(Config::DEFAULT, Default::default(), board).expect("default config"),
             now: start,
             writing: BusRecorder::new(),
-            latched: false,
-            motor_ok: [true; 4],
-            switch_ok: [true; 5],
+            model: EStopModel::new(),
         }
-    }
-
-    fn latch(&mut self) {
-        self.latched = true;
-        self.motor_ok = [false; 4];
-        self.switch_ok = [false; 5];
     }
 
     fn clear_log(&mut self) {
@@ -156,37 +130,17 @@ impl Run {
 
     /// What the board received since the log was cleared must respect the model.
     fn check(&self, motor_ok_before: [bool; 4], what: &dyn core::fmt::Debug) {
-        let b = self.hull.hw();
-        for &(m, d) in &b.drives {
-            let i = m as usize;
-            assert!(
-                d == 0 || (motor_ok_before[i] && self.motor_ok[i]),
-                "{what:?}: {m:?} driven at {d} after E-stop without resume and a new motion command"
-            );
-        }
-        for &(o, on) in &b.sets {
-            if o == Output::Relay {
-                assert!(
-                    !(on && self.latched),
-                    "{what:?}: relay closed while latched"
-                );
-            } else if let Some(i) = SWITCHED.iter().position(|&x| x == o) {
-                assert!(
-                    !on || self.switch_ok[i],
-                    "{what:?}: {o:?} on after E-stop without a new command"
-                );
-            }
-        }
-        let c = self.hull.controller();
-        assert_eq!(c.estopped(), self.latched, "{what:?}: latch");
-        if self.latched {
-            assert!(!c.relay(), "{what:?}: relay while latched");
+        let checked = self
+            .model
+            .check(motor_ok_before, self.hull.hw(), self.hull.controller());
+        if let Err(broken) = checked {
+            panic!("{what:?}: {broken}");
         }
     }
 
     fn event(&mut self, e: BusEvent) -> Option<u8> {
         self.clear_log();
-        let before = self.motor_ok;
+        let before = self.model.motor_ok();
         let was_estopped = self.hull.controller().estopped();
         let pec_required = self.hull.controller().options().pec_required;
         let closed = self.writing.event(e);
@@ -200,9 +154,9 @@ impl Run {
         match command {
             Some(Command::EmergencyStop) => {
                 assert!(estopped, "FF 00 did not latch");
-                self.latch();
+                self.model.latch();
             }
-            Some(Command::Resume) if self.latched => {
+            Some(Command::Resume) if self.model.latched => {
                 if estopped {
                     let st = self.hull.controller().battery().status;
                     assert_eq!(
@@ -211,23 +165,21 @@ impl Run {
                         "resume held without a voltage fault"
                     );
                 } else {
-                    self.latched = false;
+                    self.model.resume();
                 }
             }
             Some(Command::Speed(axis, _) | Command::Speed16(axis, _)) if !was_estopped => {
-                for (ok, m) in self.motor_ok.iter_mut().zip(motors_of(axis)) {
-                    *ok |= m;
-                }
+                self.model.motion(motors_of(axis));
             }
             Some(c) if !was_estopped => {
                 if let Some(i) = switches_on(c) {
-                    self.switch_ok[i] = true;
+                    self.model.switch_on(i);
                 }
             }
             _ => {}
         }
         assert!(
-            !estopped || self.latched,
+            !estopped || self.model.latched,
             "{e:?} latched the E-stop without FF 00 or a fault"
         );
         self.check(before, &(e, &closed));
@@ -236,21 +188,21 @@ impl Run {
 
     fn tick(&mut self, dt: u16) {
         self.clear_log();
-        let before = self.motor_ok;
+        let before = self.model.motor_ok();
         let timeouts = self.hull.controller().counters().bus_timeouts;
         self.now = self.now.wrapping_add(dt as u32);
         self.hull.tick(Instant::from_millis(self.now));
         if self.hull.controller().counters().bus_timeouts != timeouts {
             self.writing.abandon(); // the open transaction was abandoned
         }
-        if self.hull.controller().estopped() && !self.latched {
+        if self.hull.controller().estopped() && !self.model.latched {
             let st = self.hull.controller().battery().status;
             assert_eq!(
                 st,
                 hull_controller::wire::response::BatteryStatus::Fault,
                 "a tick latched the E-stop without a voltage fault"
             );
-            self.latch();
+            self.model.latch();
         }
         self.check(before, &("tick", dt));
     }
@@ -279,7 +231,7 @@ pub fn run(steps: &[Step]) {
     r.event(BusEvent::Stop);
     assert_eq!(
         status & EMERGENCY_STOP != 0,
-        r.latched,
+        r.model.latched,
         "status {status:#04x}"
     );
 }

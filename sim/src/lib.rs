@@ -23,6 +23,8 @@
 //!   millisecond clock as a bench, and [`run::run`] to parse and play a whole script on it.
 //! - [`plan`]: a script in two passes for a player that cannot link this crate: the steps it
 //!   needs ([`plan::Recorder`]), then its output from their outcomes ([`plan::Replay`]).
+//! - [`estop`]: [`estop::EStopModel`], the E-stop invariant as a model a harness keeps beside
+//!   the hull and checks the board against (the fuzz targets and the invariants test).
 //! - [`plot`]: a recorded run as an SVG picture.
 //! - [`json`]: a parsed script, and the two passes of [`plan`], as JSON, for players that
 //!   cannot link this crate (the RP2040 emulation harness, in JavaScript); the
@@ -35,6 +37,7 @@
 #![warn(missing_docs)]
 
 pub mod board;
+pub mod estop;
 pub mod json;
 pub mod plan;
 pub mod play;
