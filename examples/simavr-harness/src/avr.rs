@@ -517,7 +517,9 @@ impl Avr {
             let io = &(*self.avr).io[(reg::TCNT1L - 0x20) as usize];
             let p = io.r.param as *mut ffi::avr_timer_t;
             assert!(
-                !p.is_null() && (*p).name == b'1' as _ && (*p).r_tcnt == reg::TCNT1L,
+                !p.is_null()
+                    && (*p).name == b'1' as core::ffi::c_char
+                    && (*p).r_tcnt == reg::TCNT1L,
                 "simavr: Timer1 not found"
             );
             p
