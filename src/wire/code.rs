@@ -603,8 +603,18 @@ impl Query {
         if cfg!(feature = "ext") {
             return Query::from_code(code);
         }
+        // As in `from_code`, every arm returns the variant equal to `code`, which LLVM folds to
+        // `code` itself after the range tests (through `from_code`, a second set of range tests
+        // was left in: 9 cycles more for 0xEF and 0xF0 in the AVR firmware's STOP interrupt).
         match code {
-            0xE0..=0xE3 | 0xEF | 0xF0 => Query::from_code(code),
+            0xE0..=0xE3 => Some(match code {
+                0xE0 => Query::Battery,
+                0xE1 => Query::Position,
+                0xE2 => Query::CannonStatus,
+                _ => Query::Gps,
+            }),
+            0xEF => Some(Query::AllSensors),
+            0xF0 => Some(Query::Status),
             _ => None,
         }
     }
