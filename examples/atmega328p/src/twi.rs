@@ -291,18 +291,13 @@ macro_rules! twi_slave_interrupt {
                 "sts 0xBB, r25",
                 "ldi r25, 0xC5",  // TWINT | TWEA | TWEN | TWIE
                 "sts 0xBC, r25",  // release SCL
-                // Dispatch on the status bits (skips, no flags).
+                // Dispatch on the status bits (skips, no flags). 0xA0–0xB8 (every byte of a
+                // read, every transaction's end) are tested before 0x80–0x98, one cycle sooner.
                 "sbrc r24, 6",
                 "rjmp 60f",       // 0x60–0x78, 0xC0, 0xC8
-                "sbrc r24, 5",
-                "rjmp 30f",       // 0xA0–0xB8
-                "sbrs r24, 7",
-                "rjmp 20f",       // 0x00: bus error
-                "sbrc r24, 3",
-                "rjmp 90f",       // 0x88, 0x98: a byte NACKed
-                // 0x80, 0x90: a byte received.
-                $crate::__twi_enter!(body_rx),
-                "30:",
+                "sbrs r24, 5",
+                "rjmp 80f",       // 0x00, 0x80–0x98
+                // 0xA0–0xB8.
                 "sbrs r24, 3",
                 "rjmp 90f",       // 0xA0 (STOP / repeated START), 0xB0
                 "sbrc r24, 4",
@@ -313,6 +308,13 @@ macro_rules! twi_slave_interrupt {
                 "rjmp 90f",
                 "35:",
                 $crate::__twi_enter!(body_sent),
+                "80:",
+                "sbrs r24, 7",
+                "rjmp 20f",       // 0x00: bus error
+                "sbrc r24, 3",
+                "rjmp 90f",       // 0x88, 0x98: a byte NACKed
+                // 0x80, 0x90: a byte received.
+                $crate::__twi_enter!(body_rx),
                 // Bus error: TWSTO too, which in slave mode returns the TWI to the unaddressed
                 // state (ATmega328P datasheet, TWCR), a few cycles after the release.
                 "20:",
