@@ -66,32 +66,12 @@ struct Bus {
 }
 
 impl Bus {
-    /// Opens the speculative read from the target's state now (a write that a repeated START
-    /// closes becomes the combined transaction's), then [`Bus::opened`]. One copy, called
-    /// (flash): the interrupt body that uses it (the driver's `extern "C"` one) has every
-    /// call-clobbered register saved anyway.
+    /// Opens the speculative read and prepares its first byte. One copy, called (flash): the
+    /// interrupt body that uses it (the driver's `extern "C"` one) has every call-clobbered
+    /// register saved anyway.
     #[inline(never)]
     fn speculate(&mut self) {
         self.target.start(Direction::Read);
-        self.opened();
-    }
-
-    /// A STOP: the transaction closed ([`Target::stop`]), then the speculative read opened,
-    /// as [`Bus::speculate`] does, in one copy of its own: the target is known to be idle
-    /// after the stop, so the read opens without looking at its state a second time (the
-    /// interrupt of every write's end).
-    #[inline(never)]
-    fn stop_and_speculate(&mut self) {
-        self.target.stop();
-        self.target.start(Direction::Read);
-        self.opened();
-    }
-
-    /// The speculative read was just opened: the E-stop of a write that closed, the ready
-    /// flag, and the read's first byte. Not inlined: one copy for both callers, which jump to
-    /// it.
-    #[inline(never)]
-    fn opened(&mut self) {
         // The E-stop fast path: every write closes here (STOP, or the repeated START of a
         // combined transaction), so `FF 00` cuts the motors now, not when the main loop next
         // takes its frames (up to a pass, ~1.25 ms, later). The frame is queued as usual.
@@ -163,13 +143,13 @@ fn on_twi(ev: Event) {
                 twi::set_read_ready(false);
             }
         }
-        Event::Stop { repeated: false } => bus.stop_and_speculate(),
-        Event::BusError | Event::Nacked(_) => {
+        Event::Stop { repeated: false } | Event::BusError | Event::Nacked(_) => {
             match ev {
                 // The refused byte: the target counts the refusal and forgets the write. The
                 // TWI sees no STOP after it, so the next read is opened here, as after a STOP.
                 Event::Nacked(_) => t.refused(),
-                _ => t.abandon(),
+                Event::BusError => t.abandon(),
+                _ => t.stop(),
             }
             bus.speculate();
         }
