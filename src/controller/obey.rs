@@ -99,8 +99,8 @@ impl<C: ConfigSource> Controller<C> {
             // 0x10, 0x11, 0x20, 0x21.
             _ => {
                 if let Some(w) = WireScale::new(data) {
-                    // A match, not `wire::axis_of`: with the code known to be one of these
-                    // four, 16 B less on AVR.
+                    // A match: with the code known to be one of these four, smaller on AVR
+                    // than arithmetic on its bits.
                     let axis = match code {
                         Raw::TracksMove => Axis::Move,
                         Raw::TracksTurn => Axis::Turn,

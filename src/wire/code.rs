@@ -82,7 +82,41 @@ pub struct CodeInfo {
     pub extension: bool,
 }
 
+impl CodeData {
+    /// True for data after the code: one byte or a word.
+    const fn has_data(self) -> bool {
+        !matches!(self, CodeData::None)
+    }
+}
+
 impl CodeInfo {
+    /// A row of the table, its PEC rule worked out: none on the read pointer, always on 16-bit
+    /// data (a one-bit error in the code byte must not make `[code, lo, hi]` of a one-data-byte
+    /// write with its PEC), optional on the others (docs/protocol.md §5).
+    const fn row(
+        code: u8,
+        name: &'static str,
+        kind: CodeKind,
+        data: CodeData,
+        response_len: Option<usize>,
+        extension: bool,
+    ) -> CodeInfo {
+        let pec = match (kind, data) {
+            (CodeKind::Pointer, _) => PecRule::Never,
+            (_, CodeData::Word) => PecRule::Always,
+            _ => PecRule::Optional,
+        };
+        CodeInfo {
+            code,
+            name,
+            kind,
+            data,
+            pec,
+            response_len,
+            extension,
+        }
+    }
+
     /// The lengths of its write without the PEC byte: (shortest, longest). A query takes its
     /// code alone or with one ignored byte.
     pub const fn lengths(&self) -> (usize, usize) {
@@ -145,7 +179,8 @@ impl WireValue for Percent {
         WireScale::new(raw).map(WireScale::to_percent)
     }
     fn to_wire(self) -> u16 {
-        self.to_wire().raw() as u16
+        // The inherent `Percent::to_wire`: the 0–200 scale.
+        Percent::to_wire(self).raw() as u16
     }
 }
 
@@ -190,17 +225,6 @@ impl WireValue for LinkTimeout {
     }
 }
 
-/// The PEC rule of a row: none on the read pointer, always on 16-bit data (a one-bit error in
-/// the code byte must not make `[code, lo, hi]` of a one-data-byte write with its PEC), optional
-/// on the others (docs/protocol.md §5).
-const fn pec_rule(kind: CodeKind, data: CodeData) -> PecRule {
-    match (kind, data) {
-        (CodeKind::Pointer, _) => PecRule::Never,
-        (_, CodeData::Word) => PecRule::Always,
-        _ => PecRule::Optional,
-    }
-}
-
 /// The command table and everything derived from it. A row is `code Variant "Name": v1 | ext`,
 /// then what the write carries:
 ///
@@ -222,11 +246,6 @@ macro_rules! command_table {
     (@data query $query:ident) => { CodeData::None };
     (@data value $ty:ty) => { <$ty as WireValue>::DATA };
     (@data either $($a:tt)+) => { <bool as WireValue>::DATA };
-    (@has_data) => { false };
-    (@has_data $($data:tt)+) => { true };
-    (@word) => { false };
-    (@word value $ty:ty) => { matches!(<$ty as WireValue>::DATA, CodeData::Word) };
-    (@word either $a:ident) => { false };
     (@command $byte:ident $word:ident;) => { None };
     (@command $byte:ident $word:ident; value ($v:ident: $ty:ty) $c:ident $args:tt) => {
         match <$ty as WireValue>::from_wire(match <$ty as WireValue>::DATA {
@@ -265,18 +284,14 @@ macro_rules! command_table {
 
         impl Code {
             /// The command table: one row per code, in code order.
-            pub const TABLE: &'static [CodeInfo] = &[$(CodeInfo {
-                code: $code,
-                name: $name,
-                kind: command_table!(@kind $(value $v)? $(either $a)? $(query $query)?),
-                data: command_table!(@data $(value $ty)? $(either $a)? $(query $query)?),
-                pec: pec_rule(
-                    command_table!(@kind $(value $v)? $(either $a)? $(query $query)?),
-                    command_table!(@data $(value $ty)? $(either $a)? $(query $query)?),
-                ),
-                response_len: command_table!(@len $($len)?),
-                extension: command_table!(@ext $since),
-            },)+];
+            pub const TABLE: &'static [CodeInfo] = &[$(CodeInfo::row(
+                $code,
+                $name,
+                command_table!(@kind $(value $v)? $(either $a)? $(query $query)?),
+                command_table!(@data $(value $ty)? $(either $a)? $(query $query)?),
+                command_table!(@len $($len)?),
+                command_table!(@ext $since),
+            ),)+];
 
             /// Its row of [`Code::TABLE`]; `None` for an unknown code. A search of the table:
             /// for host tools and tests (on AVR a table read at run time is copied to SRAM).
@@ -333,8 +348,12 @@ macro_rules! command_table {
             match code {
                 $($code if const {
                     (PEC_FRAMING || !command_table!(@ext $since))
-                        && command_table!(@has_data $(value $ty)? $(either $a)?)
-                } => Some(command_table!(@word $(value $ty)? $(either $a)?)),)+
+                        && command_table!(@data $(value $ty)? $(either $a)? $(query $query)?)
+                            .has_data()
+                } => Some(matches!(
+                    command_table!(@data $(value $ty)? $(either $a)? $(query $query)?),
+                    CodeData::Word
+                )),)+
                 _ => None,
             }
         }
@@ -345,7 +364,9 @@ macro_rules! command_table {
         pub(super) fn command_of(code: u8, lo: u8, hi: u8) -> Option<Command> {
             let word = u16::from_le_bytes([lo, hi]);
             match code {
-                $($code if const { command_table!(@has_data $(value $ty)? $(either $a)?) } => {
+                $($code if const {
+                    command_table!(@data $(value $ty)? $(either $a)? $(query $query)?).has_data()
+                } => {
                     command_table!(@command lo word; $(value ($v: $ty) $c $args)? $(either $a $b)?)
                 })+
                 _ => None,
@@ -604,8 +625,8 @@ impl Query {
             return Query::from_code(code);
         }
         // As in `from_code`, every arm returns the variant equal to `code`, which LLVM folds to
-        // `code` itself after the range tests (through `from_code`, a second set of range tests
-        // was left in: 9 cycles more for 0xEF and 0xF0 in the AVR firmware's STOP interrupt).
+        // `code` itself after the range tests (a call of `from_code` here would keep its range
+        // tests as well: 9 cycles more for 0xEF and 0xF0 in the AVR firmware's STOP interrupt).
         match code {
             0xE0..=0xE3 => Some(match code {
                 0xE0 => Query::Battery,

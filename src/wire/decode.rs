@@ -3,9 +3,7 @@
 //! the fused protocol-v1 check the controller of a v1 build obeys from ([`check_v1`],
 //! [`v1_command`]).
 
-#[cfg(not(feature = "ext"))]
-use super::code::Raw;
-use super::code::{command_of, takes_word};
+use super::code::{command_of, takes_word, Raw};
 #[cfg(not(feature = "ext"))]
 use super::ErrorCode;
 #[cfg(not(feature = "ext"))]
@@ -50,8 +48,7 @@ pub fn decode(address: u8, bytes: &[u8]) -> Result<Frame, DecodeError> {
     };
     let len = bytes.len();
     let wrong_length = DecodeError::WrongLength { code, len };
-    if code == 0 {
-        // The read pointer.
+    if code == Raw::ReadPointer {
         return match len {
             1 => Ok(Frame {
                 command: Command::ReadPointer,
