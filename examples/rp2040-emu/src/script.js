@@ -81,7 +81,7 @@ function document(mode, text) {
  * parser does the work (its `json` module lists the command objects).
  */
 export function parse(text) {
-  return document(null, text).cmds.map(({ line, cmd }) => ({ line, cmd: { ...cmd } }));
+  return document(null, text).cmds;
 }
 
 /** True when every line can be played on the board (no `set position`, no `set gps`). */
@@ -94,7 +94,7 @@ export function emulatable(cmds) {
  * works them out (sim/src/json.rs lists the step objects); a bad line throws a ScriptError.
  */
 export function plan(text) {
-  return document('--plan', text).plan.map((step) => ({ ...step }));
+  return document('--plan', text).plan;
 }
 
 /** Pass 2: the script's output, from the host's runner given each step's outcome. */
